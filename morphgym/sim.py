@@ -372,6 +372,7 @@ class Simulator:
         self.eom = MorphingEOM(
             aircraft, self.vlm, self.mass_model, self.actuators, self.thrust_model, self.config
         )
+        self.final_state: State | None = None  # where the last run ended
         self.fast = None
         if integrator == "rk4" and fast:
             from morphgym.dynamics.fast import FastPath
@@ -569,6 +570,12 @@ class Simulator:
                 post_step=post_step,
             )
         elif self.fast is not None:
+            # the knot segment of the lattice bases depends on the path that built it:
+            # kept only when this run continues the last one (sim.step after sim.step),
+            # so that the same call gives the same bits on a fresh or a used Simulator
+            prev = self.final_state
+            if not (prev is not None and prev.t == state.t and np.array_equal(prev.vector(), y0)):
+                self.fast.reset_segment()
             res = self._run_fast(
                 state.t, y0, state.t + t_end, dt_out, cmd_fn, base_q, base_thr,
                 outs if record else None,
@@ -686,7 +693,19 @@ class Simulator:
                         ts.append(times[i])
                         ys.append(Y[i].copy())
                         if outs is not None:
-                            outs.append((times[i], Y[i].copy(), q_c, thr, dgs[i]))
+                            # an output is reported under the command in force from its
+                            # time on (as on the RK-Merson path): the next one at a change
+                            j = k + 1 + i
+                            nq, nthr = (
+                                cmds[j]
+                                if j < n_out
+                                else self._commands_at(cmd_fn, times[i], base_q, base_thr)
+                            )
+                            if nthr == thr and np.array_equal(nq, q_c):
+                                outs.append((times[i], Y[i].copy(), q_c, thr, dgs[i]))
+                            else:
+                                dg = fast.diagnostics(Y[i], nq, nthr)
+                                outs.append((times[i], Y[i].copy(), nq, nthr, dg))
                     y, t = Y[stop_at - 1].copy(), times[stop_at - 1]
                 n_steps += stop_at * n_sub
                 if reason:

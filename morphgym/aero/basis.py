@@ -32,56 +32,111 @@ from morphgym.geometry import kinematics as kin
 
 
 @njit(cache=True)
-def basis_loads(QF, QM, x, Gp, cA, Mp):
+def basis_loads(QF, QM, x, Jp, cA, Mp):
     """Loads (F_b, M_b) from the quadratic basis plus per-panel parasite drag.
 
-    QF, QM: (3, K, K); x: (K,); Gp: (P, 3, K) linear maps x -> v_air at the
-    parasite panels' midpoints Mp (P, 3); cA: (P,) 0.5 rho cd0 area.
+    QF, QM: (3, K, K) symmetric; x: (K,) = [u_b, omega_b, p]; Jp: (P, 3, n) maps
+    p -> morphing part of v_air at the parasite panels' midpoints Mp (P, 3), where
+    v_air = -u_b + Mp x omega_b + Jp p; cA: (P,) 0.5 rho cd0 area.
     """
     K = x.shape[0]
-    F = np.zeros(3)
-    M = np.zeros(3)
-    for c in range(3):
-        sf = 0.0
-        sm = 0.0
-        for a in range(K):
-            xa = x[a]
-            if xa == 0.0:
-                continue
-            rf = 0.0
-            rm = 0.0
-            for b in range(K):
-                rf += QF[c, a, b] * x[b]
-                rm += QM[c, a, b] * x[b]
-            sf += xa * rf
-            sm += xa * rm
-        F[c] = sf
-        M[c] = sm
-    nz = np.empty(K, dtype=np.int64)  # inputs that are not zero (held shape: no morph rates)
+    n = K - 6
+    # only the non-zero inputs (a held shape has no morph rates): half the symmetric form
+    nz = np.empty(K, dtype=np.int64)
     k = 0
     for a in range(K):
         if x[a] != 0.0:
             nz[k] = a
             k += 1
-    for j in range(Gp.shape[0]):
-        v0 = 0.0
-        v1 = 0.0
-        v2 = 0.0
+    F = np.zeros(3)
+    M = np.zeros(3)
+    for c in range(3):
+        sf = 0.0
+        sm = 0.0
         for i in range(k):
             a = nz[i]
             xa = x[a]
-            v0 += Gp[j, 0, a] * xa
-            v1 += Gp[j, 1, a] * xa
-            v2 += Gp[j, 2, a] * xa
+            rf = 0.5 * QF[c, a, a] * xa
+            rm = 0.5 * QM[c, a, a] * xa
+            for jj in range(i + 1, k):
+                b = nz[jj]
+                rf += QF[c, a, b] * x[b]
+                rm += QM[c, a, b] * x[b]
+            sf += xa * rf
+            sm += xa * rm
+        F[c] = 2.0 * sf
+        M[c] = 2.0 * sm
+    moving = False
+    for i in range(n):
+        if x[6 + i] != 0.0:
+            moving = True
+            break
+    if moving:
+        P0, P1, P2, P3, P4, P5 = _parasite_moving(x, Mp, cA, Jp)
+    else:
+        P0, P1, P2, P3, P4, P5 = _parasite_held(x, Mp, cA)
+    F[0] += P0
+    F[1] += P1
+    F[2] += P2
+    M[0] += P3
+    M[1] += P4
+    M[2] += P5
+    return F, M
+
+
+@njit(cache=True)
+def _parasite_held(x, Mp, cA):
+    """Parasite drag 0.5 rho cd0 A |v| v and its moment, v = -u_b + Mp x omega_b.
+
+    Kept apart from :func:`_parasite_moving`: as one loop with a branch inside,
+    this (the held-shape case, most of a flight) runs at half the speed."""
+    u0, u1, u2 = x[0], x[1], x[2]
+    w0, w1, w2 = x[3], x[4], x[5]
+    F0 = F1 = F2 = 0.0
+    M0 = M1 = M2 = 0.0
+    for j in range(Mp.shape[0]):
+        m0, m1, m2 = Mp[j, 0], Mp[j, 1], Mp[j, 2]
+        v0 = m1 * w2 - m2 * w1 - u0
+        v1 = m2 * w0 - m0 * w2 - u1
+        v2 = m0 * w1 - m1 * w0 - u2
         s = cA[j] * np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         f0, f1, f2 = s * v0, s * v1, s * v2
-        F[0] += f0
-        F[1] += f1
-        F[2] += f2
-        M[0] += Mp[j, 1] * f2 - Mp[j, 2] * f1
-        M[1] += Mp[j, 2] * f0 - Mp[j, 0] * f2
-        M[2] += Mp[j, 0] * f1 - Mp[j, 1] * f0
-    return F, M
+        F0 += f0
+        F1 += f1
+        F2 += f2
+        M0 += m1 * f2 - m2 * f1
+        M1 += m2 * f0 - m0 * f2
+        M2 += m0 * f1 - m1 * f0
+    return F0, F1, F2, M0, M1, M2
+
+
+@njit(cache=True)
+def _parasite_moving(x, Mp, cA, Jp):
+    """As :func:`_parasite_held` with the morphing velocity: v += Jp p."""
+    n = Jp.shape[2]
+    u0, u1, u2 = x[0], x[1], x[2]
+    w0, w1, w2 = x[3], x[4], x[5]
+    F0 = F1 = F2 = 0.0
+    M0 = M1 = M2 = 0.0
+    for j in range(Mp.shape[0]):
+        m0, m1, m2 = Mp[j, 0], Mp[j, 1], Mp[j, 2]
+        v0 = m1 * w2 - m2 * w1 - u0
+        v1 = m2 * w0 - m0 * w2 - u1
+        v2 = m0 * w1 - m1 * w0 - u2
+        for i in range(n):
+            pi = x[6 + i]
+            v0 += Jp[j, 0, i] * pi
+            v1 += Jp[j, 1, i] * pi
+            v2 += Jp[j, 2, i] * pi
+        s = cA[j] * np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        f0, f1, f2 = s * v0, s * v1, s * v2
+        F0 += f0
+        F1 += f1
+        F2 += f2
+        M0 += m1 * f2 - m2 * f1
+        M1 += m2 * f0 - m0 * f2
+        M2 += m0 * f1 - m1 * f0
+    return F0, F1, F2, M0, M1, M2
 
 
 @njit(cache=True)
@@ -169,7 +224,7 @@ def _kj_quadratic(G, WG, GM, A, B, M, rho):
 
 
 def direct_basis(vlm, q, rho):
-    """Quadratic load basis (QF, QM, Gp, cA, Mp) of ``vlm`` at shape q, body wake.
+    """Quadratic load basis (QF, QM, Jp, cA, Mp) of ``vlm`` at shape q, body wake.
 
     Built from the influence matrices: circulations G = AIC^-1 R for the K unit
     inputs, local velocities (W G - G_M) at the bound midpoints, and the
@@ -195,10 +250,10 @@ def direct_basis(vlm, q, rho):
     QF, QM = _kj_quadratic(G, WG, GM, A, B, M, rho)
     ps = vlm.panels
     sel = ps.cd0 > 0.0
-    Gp = np.ascontiguousarray(-GM[sel])
+    Jp = np.ascontiguousarray(-JM[sel])
     cA = np.ascontiguousarray(0.5 * rho * ps.cd0[sel] * ps.area[sel])
     Mp = np.ascontiguousarray(M[sel])
-    return QF, QM, Gp, cA, Mp
+    return QF, QM, Jp, cA, Mp
 
 
 class AeroBasis:
@@ -212,11 +267,11 @@ class AeroBasis:
     def build(self, q) -> None:
         """Build QF, QM and the parasite maps at morph shape q (rad); body wake, mach 0."""
         q = np.asarray(q, dtype=float)
-        self.QF, self.QM, self.Gp, self.cA, self.Mp = direct_basis(self.vlm, q, self.rho)
+        self.QF, self.QM, self.Jp, self.cA, self.Mp = direct_basis(self.vlm, q, self.rho)
         self.q = q.copy()
 
     def loads(self, x: np.ndarray):
-        return basis_loads(self.QF, self.QM, x, self.Gp, self.cA, self.Mp)
+        return basis_loads(self.QF, self.QM, x, self.Jp, self.cA, self.Mp)
 
 
 class AeroBasisCache:

@@ -60,7 +60,7 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
 
     act = (omega, zeta, lower, upper, rate_limit); thrust = (T_max, tau, dir_b, point_b);
     mass = (parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model);
-    aero = (QF, QM, Gp, cA, Mp, on); env = (g_e, wind_e, gravity_on, thrust_on);
+    aero = (QF, QM, Jp, cA, Mp, on); env = (g_e, wind_e, gravity_on, thrust_on);
     cache = (q_cached (n,), X, dX, HX, Jo, dJ, HJ, valid (1,)) updated in place.
     Returns (ydot, pdot, F_aero_b, M_aero_b, J, Jdot, d, dd, ddd, h_rel, diag (8, 3)
     = M1..M4, F1..F4, C_eb).
@@ -69,7 +69,7 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
     omega, zeta, lower, upper, rate_limit = act
     T_max, tau, dir_b, point_b = thrust
     parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model = mass
-    QF, QM, Gp, cA, Mp, aero_on = aero
+    QF, QM, Jp, cA, Mp, aero_on = aero
     g_e, wind_e, gravity_on, thrust_on = env
     q_c, X, dX, HX, Jo, dJ, HJ, valid = cache
     q = y[13 : 13 + n]
@@ -141,7 +141,7 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
         x[:3] = V - wind_b
         x[3:6] = w
         x[6:] = p
-        F_a, M_a = basis_loads(QF, QM, x, Gp, cA, Mp)
+        F_a, M_a = basis_loads(QF, QM, x, Jp, cA, Mp)
     else:
         F_a = zero3
         M_a = zero3
@@ -269,15 +269,42 @@ def diagnostics_many(Y, qc, thr, act, thrust, mass, aero, env, cache):
     return P, V, D, JJ, CC
 
 
+def _diag_dicts(P, V, D, JJ, CC) -> list[dict]:
+    """diagnostics_many output -> one diagnostics dict per state."""
+    return [
+        diagnostics_dict(
+            P[k],
+            V[k, 0],
+            V[k, 1],
+            JJ[k, 0],
+            JJ[k, 1],
+            V[k, 2],
+            V[k, 3],
+            V[k, 4],
+            V[k, 5],
+            D[k],
+            CC[k],
+        )  # fmt: skip
+        for k in range(P.shape[0])
+    ]
+
+
 class FastPath:
     """Owns the flat arrays of the compiled path for one Simulator.
 
-    ``shape_tol`` (rad): the lattice basis is rebuilt when the mid-step shape has
-    moved more than this from the shape it was built for (and whenever the shape
-    is held: a held shape is used exactly).
+    Lattice bases while the wings move (DESIGN.md section 6): exact bases are
+    built at three *knots* on a straight segment of the shape's path, ``seg_len``
+    (rad, infinity norm) apart and ahead of the motion; a shape on the segment
+    (within ``shape_tol`` rad of it) gets the quadratic interpolation of the three
+    bases, whose error is third order in seg_len (linear interpolation at 0.05 rad
+    gave ten times the error of a basis rebuilt at every step; quadratic matches
+    it, measured in ``tests/validation/test_fast_path.py``). The next segment
+    continues from the far knot; a shape off the segment (a curved path in
+    several morph variables) starts a new one at that shape. A held shape always
+    gets its exact basis.
     """
 
-    def __init__(self, sim, shape_tol: float = 1e-4):
+    def __init__(self, sim, shape_tol: float = 1e-4, seg_len: float = 0.05):
         ac = sim.ac
         mm = sim.mass_model
         act = sim.actuators
@@ -316,38 +343,144 @@ class FastPath:
         )  # fmt: skip
         self.rho = cfg.rho
         self.shape_tol = float(shape_tol)
+        self.seg_len = float(seg_len)
         self.aero_on = bool(cfg.aero)
-        self._basis_q = None
+        self._basis_q = None  # shape of the basis in self._aero (None: interpolated)
         self._aero = None
+        self._knots = []  # up to two (q, basis tuple): the current segment's ends
         self.n_basis_builds = 0
         if not self.aero_on:
             z = np.zeros((3, 6 + n, 6 + n))
-            self._aero = (z, z, np.zeros((0, 3, 6 + n)), np.zeros(0), np.zeros((0, 3)), False)
+            self._aero = (z, z, np.zeros((0, 3, n)), np.zeros(0), np.zeros((0, 3)), False)
 
-    def aero_for(self, q_mid, exact: bool = False):
+    def reset_segment(self) -> None:
+        """Forget the knot segment (the exact basis of a held shape is kept: it depends
+        on the shape alone)."""
+        if not self.aero_on:
+            return
+        if self._basis_q is not None:
+            self._knots = [(self._basis_q, self._aero)]
+        else:
+            self._knots = []
+            self._aero = None
+
+    def _build(self, q):
+        QF, QM, Jp, cA, Mp = direct_basis(self.vlm, q, self.rho)
+        self.n_basis_builds += 1
+        return (QF, QM, Jp, cA, Mp, True)
+
+    def _on_segment(self, q):
+        """Position s in [0, 1] of q along the knot segment (within shape_tol), or None."""
+        if not self._knots:
+            return None
+        qa = self._knots[0][0]
+        if len(self._knots) == 1:
+            return 0.0 if np.max(np.abs(q - qa)) <= self.shape_tol else None
+        d = self._knots[-1][0] - qa
+        s = float(np.dot(q - qa, d) / np.dot(d, d))
+        if s < 0.0 or s > 1.0 or np.max(np.abs(q - qa - s * d)) > self.shape_tol:
+            return None
+        return s
+
+    def _interpolated(self, s):
+        """Quadratic (Lagrange) interpolation of the three knot bases at position s."""
+        if len(self._knots) == 1 or s == 0.0:
+            return self._knots[0][1]
+        A, B, C = (k[1] for k in self._knots)
+        if s == 1.0:
+            return C
+        wa, wb, wc = (2.0 * s - 1.0) * (s - 1.0), 4.0 * s * (1.0 - s), s * (2.0 * s - 1.0)
+        return tuple(wa * A[i] + wb * B[i] + wc * C[i] for i in (0, 1, 2)) + (
+            A[3], wa * A[4] + wb * B[4] + wc * C[4], True,
+        )  # fmt: skip
+
+    def aero_for(self, q_mid, exact: bool = False, direction=None):
+        """Basis tuple for shape q_mid: exact (``exact=True``) or from the knot segment.
+
+        direction (n,): the shape's rate of change, along which a new segment's
+        knots are placed ahead of q_mid (see the class docstring).
+        """
         if not self.aero_on:
             return self._aero
-        if self._basis_q is None:
-            stale = True
-        elif exact:
-            stale = not np.array_equal(q_mid, self._basis_q)
-        else:
-            stale = np.max(np.abs(q_mid - self._basis_q)) > self.shape_tol
-        if stale:
-            QF, QM, Gp, cA, Mp = direct_basis(self.vlm, q_mid, self.rho)
-            self._aero = (QF, QM, Gp, cA, Mp, True)
-            self._basis_q = q_mid.copy()
-            self.n_basis_builds += 1
+        if exact:
+            if self._basis_q is None or not np.array_equal(q_mid, self._basis_q):
+                for qk, bk in self._knots:
+                    if np.array_equal(qk, q_mid):
+                        self._aero = bk
+                        break
+                else:
+                    self._aero = self._build(q_mid)
+                self._basis_q = q_mid.copy()
+                self._knots = [(self._basis_q, self._aero)]
+            return self._aero
+        s = self._on_segment(q_mid)
+        if s is None:
+            self._new_segment(q_mid, direction)
+            s = self._on_segment(q_mid)
+        if s is None:  # no segment can cover q_mid (e.g. at a morph limit): exact basis
+            self._knots = [(q_mid.copy(), self._build(q_mid))]
+            s = 0.0
+        self._aero = self._interpolated(s)
+        self._basis_q = None
         return self._aero
 
+    def _reach(self, q, u):
+        """Largest t <= 2 seg_len with q + t u inside the morph limits (u: unit inf-norm)."""
+        t = 2.0 * self.seg_len
+        lo, hi = self.act[2], self.act[3]
+        for i in range(self.n):
+            if u[i] > 0.0:
+                t = min(t, (hi[i] - q[i]) / u[i])
+            elif u[i] < 0.0:
+                t = min(t, (lo[i] - q[i]) / u[i])
+        return max(t, 0.0)
+
+    def _new_segment(self, q, direction):
+        """Knots at k, k + t/2 u, k + t u from the far knot k of the old segment when
+        that covers q, else from a new knot at q (u: the direction of motion)."""
+        u = None if direction is None else np.asarray(direction, float)
+        if u is None or not np.any(u):
+            self._knots = [(q.copy(), self._build(q))]
+            return
+        u = u / np.max(np.abs(u))
+        if self._knots:
+            qk, bk = self._knots[-1]
+            t = self._reach(qk, u)
+            if t > 0.0:
+                s = float(np.dot(q - qk, u)) / t
+                if 0.0 <= s <= 1.0 and np.max(np.abs(q - qk - s * t * u)) <= self.shape_tol:
+                    self._knots = [(qk, bk)] + self._ahead(qk, u, t)
+                    return
+        t = self._reach(q, u)
+        start = (q.copy(), self._build(q))
+        self._knots = [start] + (self._ahead(q, u, t) if t > 0.0 else [])
+
+    def _ahead(self, q, u, t):
+        mid = q + (0.5 * t) * u
+        end = q + t * u
+        return [(mid, self._build(mid)), (end, self._build(end))]
+
     def diagnostics(self, y, qc, thr):
-        """The History diagnostics at state y (same dict keys as MorphingEOM.evaluate)."""
-        n = self.n
-        q = y[13 : 13 + n]
-        if self.aero_on and (self._basis_q is None or not np.array_equal(q, self._basis_q)):
-            # the shape is moving: the exact path (a lattice solve at this very shape)
-            return self.sim.eom.evaluate(0.0, y, qc, thr, diagnostics=True)[1]
-        return self.diagnostics_held(y[None, :], qc, thr)[0]
+        """The History diagnostics at state y (same dict keys as MorphingEOM.evaluate).
+
+        The loads are those of the basis at y's own shape: exact for a held shape,
+        interpolated between the knots when y's shape lies on the current segment;
+        otherwise the exact path (a lattice solve at y).
+        """
+        q = y[13 : 13 + self.n].copy()
+        if not self.aero_on or (self._basis_q is not None and np.array_equal(q, self._basis_q)):
+            aero = self._aero
+        elif self.held(y, qc) or self._aero is None:
+            aero = self.aero_for(q, exact=True)
+        else:
+            s = self._on_segment(q)
+            if s is None:
+                return self.sim.eom.evaluate(0.0, y, qc, thr, diagnostics=True)[1]
+            aero = self._interpolated(s)
+        P, V, D, JJ, CC = diagnostics_many(
+            y[None, :], qc, thr, self.act, self.thrust, self.mass, aero, self.env, self.cache
+        )
+        return _diag_dicts(P, V, D, JJ, CC)[0]
 
     def held(self, y, qc) -> bool:
         """True when the shape sits still on its (clipped) command: no rebuilds ahead."""
@@ -371,22 +504,7 @@ class FastPath:
         P, V, D, JJ, CC = diagnostics_many(
             Y, qc, thr, self.act, self.thrust, self.mass, aero, self.env, self.cache
         )
-        return [
-            diagnostics_dict(
-                P[k],
-                V[k, 0],
-                V[k, 1],
-                JJ[k, 0],
-                JJ[k, 1],
-                V[k, 2],
-                V[k, 3],
-                V[k, 4],
-                V[k, 5],
-                D[k],
-                CC[k],
-            )  # fmt: skip
-            for k in range(Y.shape[0])
-        ]
+        return _diag_dicts(P, V, D, JJ, CC)
 
     def advance(self, y, qc, thr, h, n_steps):
         """Advance n_steps RK4 steps of size h (s) with commands qc (rad), thr; returns (y, k)."""
@@ -405,7 +523,7 @@ class FastPath:
                 return y, k + done
             pdot = _pdot(q, p, qc, *self.act)
             q_mid = np.clip(q + 0.5 * h * p + 0.125 * h * h * pdot, self.act[2], self.act[3])
-            aero = self.aero_for(q_mid)
+            aero = self.aero_for(q_mid, direction=p + (0.5 * h) * pdot)
             y_new = rk4_step(
                 y, qc, thr, h, self.act, self.thrust, self.mass, aero, self.env, self.cache
             )

@@ -44,8 +44,18 @@ def test_fast_path_aero_moments_within_1pct(runs):
     a, b = runs["fast"], runs["exact"]
     assert a.status == b.status == "ok"
     err = np.abs(a.M_aero_b - b.M_aero_b).max(axis=0) / np.abs(b.M_aero_b).max(axis=0)
-    assert np.all(err < 1e-2), err  # measured ~1.5e-4
-    assert np.degrees(np.abs(a.euler - b.euler).max()) < 0.05  # measured ~0.002 deg
+    assert np.all(err < 1e-2), err  # measured 2.1e-4
+    assert np.degrees(np.abs(a.euler - b.euler).max()) < 0.05  # measured ~0.004 deg
+
+
+def test_fast_path_morphing_terms_match(runs):
+    """M4 and pdot at every output, including those where a new command starts: the
+    fast path reports an output under the command in force from that time on."""
+    a, b = runs["fast"], runs["exact"]
+    err = np.abs(a.M4 - b.M4).max(axis=0) / np.abs(b.M4).max(axis=0)
+    assert np.all(err < 1e-3), err  # measured 2.2e-5
+    assert np.abs(a.pdot - b.pdot).max() < 1e-3 * np.abs(b.pdot).max()
+    assert np.array_equal(a.q_cmd, b.q_cmd)
 
 
 def identified_basis(vlm, q, rho):
@@ -56,12 +66,12 @@ def identified_basis(vlm, q, rho):
     drag (not quadratic) is removed with the direct basis' own parasite maps."""
     n = vlm.aircraft.n_morph
     K = 6 + n
-    _, _, Gp, cA, Mp = direct_basis(vlm, q, rho)
+    _, _, Jp, cA, Mp = direct_basis(vlm, q, rho)
     zq = np.zeros((3, K, K))
 
     def kj(x):
         L = vlm.solve(x[:3], x[3:6], q, x[6:], rho=rho)
-        Fp, Mpar = basis_loads(zq, zq, x, Gp, cA, Mp)
+        Fp, Mpar = basis_loads(zq, zq, x, Jp, cA, Mp)
         return np.concatenate((L.F_b - Fp, L.M_b - Mpar))
 
     b = np.zeros(K)
