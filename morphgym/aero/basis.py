@@ -39,33 +39,47 @@ def basis_loads(QF, QM, x, Jp, cA, Mp):
     p -> morphing part of v_air at the parasite panels' midpoints Mp (P, 3), where
     v_air = -u_b + Mp x omega_b + Jp p; cA: (P,) 0.5 rho cd0 area.
     """
+    F = np.empty(3)
+    M = np.empty(3)
+    basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M)
+    return F, M
+
+
+@njit(cache=True)
+def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
+    """:func:`basis_loads` writing F_b, M_b (3,) in place (no allocation)."""
     K = x.shape[0]
     n = K - 6
-    # only the non-zero inputs (a held shape has no morph rates): half the symmetric form
-    nz = np.empty(K, dtype=np.int64)
-    k = 0
+    # half of the symmetric form, over the non-zero inputs only (a held shape has no
+    # morph rates)
+    F0 = F1 = F2 = 0.0
+    M0 = M1 = M2 = 0.0
     for a in range(K):
-        if x[a] != 0.0:
-            nz[k] = a
-            k += 1
-    F = np.zeros(3)
-    M = np.zeros(3)
-    for c in range(3):
-        sf = 0.0
-        sm = 0.0
-        for i in range(k):
-            a = nz[i]
-            xa = x[a]
-            rf = 0.5 * QF[c, a, a] * xa
-            rm = 0.5 * QM[c, a, a] * xa
-            for jj in range(i + 1, k):
-                b = nz[jj]
-                rf += QF[c, a, b] * x[b]
-                rm += QM[c, a, b] * x[b]
-            sf += xa * rf
-            sm += xa * rm
-        F[c] = 2.0 * sf
-        M[c] = 2.0 * sm
+        xa = x[a]
+        if xa == 0.0:
+            continue
+        r0 = 0.5 * QF[0, a, a] * xa
+        r1 = 0.5 * QF[1, a, a] * xa
+        r2 = 0.5 * QF[2, a, a] * xa
+        s0 = 0.5 * QM[0, a, a] * xa
+        s1 = 0.5 * QM[1, a, a] * xa
+        s2 = 0.5 * QM[2, a, a] * xa
+        for b in range(a + 1, K):
+            xb = x[b]
+            if xb == 0.0:
+                continue
+            r0 += QF[0, a, b] * xb
+            r1 += QF[1, a, b] * xb
+            r2 += QF[2, a, b] * xb
+            s0 += QM[0, a, b] * xb
+            s1 += QM[1, a, b] * xb
+            s2 += QM[2, a, b] * xb
+        F0 += xa * r0
+        F1 += xa * r1
+        F2 += xa * r2
+        M0 += xa * s0
+        M1 += xa * s1
+        M2 += xa * s2
     moving = False
     for i in range(n):
         if x[6 + i] != 0.0:
@@ -75,13 +89,12 @@ def basis_loads(QF, QM, x, Jp, cA, Mp):
         P0, P1, P2, P3, P4, P5 = _parasite_moving(x, Mp, cA, Jp)
     else:
         P0, P1, P2, P3, P4, P5 = _parasite_held(x, Mp, cA)
-    F[0] += P0
-    F[1] += P1
-    F[2] += P2
-    M[0] += P3
-    M[1] += P4
-    M[2] += P5
-    return F, M
+    F[0] = 2.0 * F0 + P0
+    F[1] = 2.0 * F1 + P1
+    F[2] = 2.0 * F2 + P2
+    M[0] = 2.0 * M0 + P3
+    M[1] = 2.0 * M1 + P4
+    M[2] = 2.0 * M2 + P5
 
 
 @njit(cache=True)

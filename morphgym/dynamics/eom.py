@@ -114,11 +114,10 @@ def _cross(a, b):
 
 
 @njit(cache=True)
-def quat_dcm_kernel(qt):
-    """C_eb of a (not necessarily unit) quaternion, normalised first; returns (C, unit q)."""
+def quat_dcm_into(qt, C):
+    """Fills C (3, 3) = C_eb of qt normalised; returns the unit quaternion's scalars."""
     n = np.sqrt(qt[0] * qt[0] + qt[1] * qt[1] + qt[2] * qt[2] + qt[3] * qt[3])
     w, x, y, z = qt[0] / n, qt[1] / n, qt[2] / n, qt[3] / n
-    C = np.empty((3, 3))
     C[0, 0] = 1 - 2 * (y * y + z * z)
     C[0, 1] = 2 * (x * y - w * z)
     C[0, 2] = 2 * (x * z + w * y)
@@ -128,17 +127,25 @@ def quat_dcm_kernel(qt):
     C[2, 0] = 2 * (x * z - w * y)
     C[2, 1] = 2 * (y * z + w * x)
     C[2, 2] = 1 - 2 * (x * x + y * y)
+    return w, x, y, z
+
+
+@njit(cache=True)
+def quat_dcm_kernel(qt):
+    """C_eb of a (not necessarily unit) quaternion, normalised first; returns (C, unit q)."""
+    C = np.empty((3, 3))
+    w, x, y, z = quat_dcm_into(qt, C)
     return C, np.array([w, x, y, z])
 
 
 @njit(cache=True)
-def eom_kernel(m, J, Jdot, d, dd, ddd, h, hdot, quat, V, w, F_ext, tau_ext, g_b):
+def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
     """Solve the coupled 6x6 system of DESIGN.md section 5 (see module docstring).
 
     ``tau_ext`` about O must not contain the gravity moment; it is added here
-    as ``d x m g_b``. Returns (Vdot, wdot, quat_dot, diag (8, 3) = M1..M4, F1..F4).
+    as ``d x m g_b``. Returns the scalars (Vdot_x, Vdot_y, Vdot_z, wdot_x, wdot_y,
+    wdot_z): no arrays, as this runs at every stage of every step.
     """
-    # scalar form (no temporaries): this runs at every stage of every step
     d0, d1, d2 = d[0], d[1], d[2]
     w0, w1, w2 = w[0], w[1], w[2]
     V0, V1, V2 = V[0], V[1], V[2]
@@ -203,19 +210,36 @@ def eom_kernel(m, J, Jdot, d, dd, ddd, h, hdot, quat, V, w, F_ext, tau_ext, g_b)
     e0 = (k00 * b0 + k01 * b1 + k02 * b2) / det
     e1 = (k10 * b0 + k11 * b1 + k12 * b2) / det
     e2 = (k20 * b0 + k21 * b1 + k22 * b2) / det
-    wdot = np.empty(3)
-    wdot[0], wdot[1], wdot[2] = e0, e1, e2
-    Vdot = np.empty(3)
-    Vdot[0] = rt0 / m + (d1 * e2 - d2 * e1)
-    Vdot[1] = rt1 / m + (d2 * e0 - d0 * e2)
-    Vdot[2] = rt2 / m + (d0 * e1 - d1 * e0)
-    qw, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
-    qd = np.empty(4)
-    qd[0] = 0.5 * (-qx * w0 - qy * w1 - qz * w2)
-    qd[1] = 0.5 * (qw * w0 + qy * w2 - qz * w1)
-    qd[2] = 0.5 * (qw * w1 + qz * w0 - qx * w2)
-    qd[3] = 0.5 * (qw * w2 + qx * w1 - qy * w0)
-    # the paper's morphing moments and forces (DESIGN.md section 5), after the solve
+    v0 = rt0 / m + (d1 * e2 - d2 * e1)
+    v1 = rt1 / m + (d2 * e0 - d0 * e2)
+    v2 = rt2 / m + (d0 * e1 - d1 * e0)
+    return v0, v1, v2, e0, e1, e2
+
+
+@njit(cache=True)
+def eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot):
+    """The paper's morphing moments and forces (DESIGN.md section 5) after the solve:
+    (8, 3) rows M1..M4, F1..F4 (N m, N), body axes."""
+    d0, d1, d2 = d[0], d[1], d[2]
+    w0, w1, w2 = w[0], w[1], w[2]
+    V0, V1, V2 = V[0], V[1], V[2]
+    c0 = w1 * V2 - w2 * V1
+    c1 = w2 * V0 - w0 * V2
+    c2 = w0 * V1 - w1 * V0
+    wd0 = w1 * d2 - w2 * d1
+    wd1 = w2 * d0 - w0 * d2
+    wd2 = w0 * d1 - w1 * d0
+    wwd0 = w1 * wd2 - w2 * wd1
+    wwd1 = w2 * wd0 - w0 * wd2
+    wwd2 = w0 * wd1 - w1 * wd0
+    wdd0 = w1 * dd[2] - w2 * dd[1]
+    wdd1 = w2 * dd[0] - w0 * dd[2]
+    wdd2 = w0 * dd[1] - w1 * dd[0]
+    Jd0 = Jdot[0, 0] * w0 + Jdot[0, 1] * w1 + Jdot[0, 2] * w2
+    Jd1 = Jdot[1, 0] * w0 + Jdot[1, 1] * w1 + Jdot[1, 2] * w2
+    Jd2 = Jdot[2, 0] * w0 + Jdot[2, 1] * w1 + Jdot[2, 2] * w2
+    h0, h1, h2 = h[0], h[1], h[2]
+    e0, e1, e2 = wdot[0], wdot[1], wdot[2]
     diag = np.empty((8, 3))
     s0, s1, s2 = Vdot[0] + c0, Vdot[1] + c1, Vdot[2] + c2
     diag[0, 0], diag[0, 1], diag[0, 2] = -Jd0, -Jd1, -Jd2
@@ -233,6 +257,32 @@ def eom_kernel(m, J, Jdot, d, dd, ddd, h, hdot, quat, V, w, F_ext, tau_ext, g_b)
     diag[6, 1] = -m * (e2 * d0 - e0 * d2)
     diag[6, 2] = -m * (e0 * d1 - e1 * d0)
     diag[7, 0], diag[7, 1], diag[7, 2] = -m * wwd0, -m * wwd1, -m * wwd2
+    return diag
+
+
+@njit(cache=True)
+def quat_rate(quat, w, out):
+    """out (4,) = quaternion derivative 0.5 q (x) (0, omega_b)."""
+    qw, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
+    w0, w1, w2 = w[0], w[1], w[2]
+    out[0] = 0.5 * (-qx * w0 - qy * w1 - qz * w2)
+    out[1] = 0.5 * (qw * w0 + qy * w2 - qz * w1)
+    out[2] = 0.5 * (qw * w1 + qz * w0 - qx * w2)
+    out[3] = 0.5 * (qw * w2 + qx * w1 - qy * w0)
+
+
+@njit(cache=True)
+def eom_kernel(m, J, Jdot, d, dd, ddd, h, hdot, quat, V, w, F_ext, tau_ext, g_b):
+    """:func:`eom_solve` with arrays out: (Vdot, wdot, quat_dot, diag (8, 3) = M1..M4,
+    F1..F4)."""
+    v0, v1, v2, e0, e1, e2 = eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b)
+    wdot = np.empty(3)
+    wdot[0], wdot[1], wdot[2] = e0, e1, e2
+    Vdot = np.empty(3)
+    Vdot[0], Vdot[1], Vdot[2] = v0, v1, v2
+    qd = np.empty(4)
+    quat_rate(quat, w, qd)
+    diag = eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot)
     return Vdot, wdot, qd, diag
 
 

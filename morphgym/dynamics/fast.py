@@ -21,49 +21,53 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from morphgym.aero.basis import basis_loads, direct_basis
-from morphgym.dynamics.eom import diagnostics_dict, eom_kernel, quat_dcm_kernel
-from morphgym.dynamics.mass import lumps_fd_derivatives, lumps_rates
+from morphgym.aero.basis import basis_loads_into, direct_basis
+from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
+from morphgym.dynamics.mass import lumps_fd_derivatives_of, lumps_rates
 
 
 @njit(cache=True)
-def _mat_t_vec(C, v):
-    """C^T v for a 3x3 C, written out (numba would call BLAS for C.T @ v)."""
-    out = np.empty(3)
-    for a in range(3):
-        out[a] = C[0, a] * v[0] + C[1, a] * v[1] + C[2, a] * v[2]
-    return out
-
-
-@njit(cache=True)
-def _pdot(q, p, qc, omega, zeta, lower, upper, rate_limit):
-    n = q.shape[0]
-    out = np.empty(n)
-    for i in range(n):
+def _pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, out):
+    """Actuator accelerations (eqs. 21-22, hard-stop command clip, rate limit) into out."""
+    for i in range(q.shape[0]):
         c = min(max(qc[i], lower[i]), upper[i])
         a = -2.0 * zeta[i] * omega[i] * p[i] - omega[i] * omega[i] * (q[i] - c)
         if abs(p[i]) >= rate_limit[i] and a * p[i] > 0.0:
             a = 0.0
         out[i] = a
+
+
+@njit(cache=True)
+def _pdot(q, p, qc, omega, zeta, lower, upper, rate_limit):
+    out = np.empty(q.shape[0])
+    _pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, out)
     return out
 
 
 @njit(cache=True)
-def fast_rhs(y, qc, thr, act, thrust, mass, aero, env, cache):
-    """ydot of the morphing EOM with the frozen-shape aero basis (see :func:`fast_eval`)."""
-    return fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache)[0]
+def workspace(n, L):
+    """Scratch arrays of :func:`rhs_into` for n morph variables and L mass lumps:
+    (pdot (n,), vec (5, 3) = d, dd, ddd, h_rel, hdot_rel, Jdot (3, 3), C_eb (3, 3),
+    x (6 + n,) aero inputs, loads (4, 3) = F_aero, M_aero, F_ext, tau_ext (less
+    gravity), Vl (L, 3), Al (L, 3) lump velocities and accelerations, need (n,) uint8
+    the morph variables that move)."""
+    return (
+        np.empty(n), np.empty((5, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(6 + n),
+        np.empty((4, 3)), np.empty((L, 3)), np.empty((L, 3)), np.empty(n, dtype=np.uint8),
+    )  # fmt: skip
 
 
 @njit(cache=True)
-def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
-    """ydot of the morphing EOM with the frozen-shape aero basis, and its diagnostics.
+def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
+    """ydot (filled in place) of the morphing EOM with the frozen-shape aero basis.
 
     act = (omega, zeta, lower, upper, rate_limit); thrust = (T_max, tau, dir_b, point_b);
     mass = (parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model);
     aero = (QF, QM, Jp, cA, Mp, on); env = (g_e, wind_e, gravity_on, thrust_on);
-    cache = (q_cached (n,), X, dX, HX, Jo, dJ, HJ, valid (1,)) updated in place.
-    Returns (ydot, pdot, F_aero_b, M_aero_b, J, Jdot, d, dd, ddd, h_rel, diag (8, 3)
-    = M1..M4, F1..F4, C_eb).
+    cache = (q_cached (n,), X, dX, HX, Jo, dJ, HJ, valid (1 + n,)) updated in place;
+    ws = :func:`workspace` (its arrays hold this evaluation's intermediate results).
+    Returns J (3, 3), the inertia about O used. No heap allocation: this runs at
+    every stage of every step.
     """
     n = qc.shape[0]
     omega, zeta, lower, upper, rate_limit = act
@@ -72,104 +76,142 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
     QF, QM, Jp, cA, Mp, aero_on = aero
     g_e, wind_e, gravity_on, thrust_on = env
     q_c, X, dX, HX, Jo, dJ, HJ, valid = cache
+    pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
     q = y[13 : 13 + n]
     p = y[13 + n : 13 + 2 * n]
     T = y[13 + 2 * n]
     V = y[7:10]
     w = y[10:13]
-    pdot = _pdot(q, p, qc, omega, zeta, lower, upper, rate_limit)
+    _pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, pdot)
     u = min(max(thr, 0.0), 1.0)
     Tdot = (u * T_max - T) / tau
-    zero3 = np.zeros(3)
+    for r in range(5):
+        for a in range(3):
+            vec[r, a] = 0.0
+    for a in range(3):
+        for b in range(3):
+            Jdot[a, b] = 0.0
     if model == 2:
         J = J_ref
-        Jdot = np.zeros((3, 3))
-        d = zero3
-        dd = zero3
-        ddd = zero3
-        h = zero3
-        hdot = zero3
     else:
+        # valid[0]: X and Jo are those of q_c; valid[1 + i]: so are the q_i derivatives
         same = valid[0] == 1.0
         if same:
             for i in range(n):
                 if q[i] != q_c[i]:
                     same = False
                     break
-        if not same:
-            lumps_fd_derivatives(
-                parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
-            )
+        moving = False
+        missing = not same
+        for i in range(n):
+            need[i] = 1 if (p[i] != 0.0 or pdot[i] != 0.0) else 0
+            if need[i] == 1:
+                moving = True
+                if valid[1 + i] != 1.0:
+                    missing = True
+        if missing:
+            lumps_fd_derivatives_of(
+                parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo,
+                dJ, HJ,
+            )  # fmt: skip
             for i in range(n):
                 q_c[i] = q[i]
+                valid[1 + i] = float(need[i])
             valid[0] = 1.0
-        vec = np.zeros((5, 3))
-        Jdot = np.zeros((3, 3))
-        moving = False
-        for i in range(n):
-            if p[i] != 0.0 or pdot[i] != 0.0:
-                moving = True
-                break
-        if moving:  # a held shape has no morphing rates: d is all that is left
-            Vl = np.empty(X.shape)
-            Al = np.empty(X.shape)
-            lumps_rates(X, dX, HX, dJ, m, p, pdot, Vl, Al, vec, Jdot)
-        else:
-            for k in range(X.shape[0]):
-                for a in range(3):
-                    vec[0, a] += m[k] * X[k, a]
-            for a in range(3):
-                vec[0, a] /= m_tot
-        J = Jo
         if model == 0:
-            d = vec[0]
-            dd = vec[1]
-            ddd = vec[2]
-            h = vec[3]
-            hdot = vec[4]
-        else:
-            d = zero3
-            dd = zero3
-            ddd = zero3
-            h = zero3
-            hdot = zero3
-    C, quat = quat_dcm_kernel(y[3:7])
-    g_b = _mat_t_vec(C, g_e) if gravity_on else zero3
-    wind_b = _mat_t_vec(C, wind_e)
+            if moving:
+                lumps_rates(X, dX, HX, dJ, m, p, pdot, Vl, Al, vec, Jdot)
+            else:  # a held shape has no morphing rates: d is all that is left
+                for k in range(X.shape[0]):
+                    for a in range(3):
+                        vec[0, a] += m[k] * X[k, a]
+                for a in range(3):
+                    vec[0, a] /= m_tot
+        elif moving:  # inertia_only: Jdot only (CM held at O, no h_rel terms)
+            lumps_rates(X, dX, HX, dJ, m, p, pdot, Vl, Al, vec, Jdot)
+            for r in range(5):
+                for a in range(3):
+                    vec[r, a] = 0.0
+        J = Jo
+    qw, qx, qy, qz = quat_dcm_into(y[3:7], C)
+    # loads rows: 0 F_aero, 1 M_aero, 2 F_ext, 3 tau_ext; g_b and wind_b in locals
+    if gravity_on:
+        gb0 = C[0, 0] * g_e[0] + C[1, 0] * g_e[1] + C[2, 0] * g_e[2]
+        gb1 = C[0, 1] * g_e[0] + C[1, 1] * g_e[1] + C[2, 1] * g_e[2]
+        gb2 = C[0, 2] * g_e[0] + C[1, 2] * g_e[1] + C[2, 2] * g_e[2]
+    else:
+        gb0 = gb1 = gb2 = 0.0
     if aero_on:
-        x = np.empty(6 + n)
-        x[:3] = V - wind_b
-        x[3:6] = w
-        x[6:] = p
-        F_a, M_a = basis_loads(QF, QM, x, Jp, cA, Mp)
+        for a in range(3):
+            wind_b = C[0, a] * wind_e[0] + C[1, a] * wind_e[1] + C[2, a] * wind_e[2]
+            x[a] = V[a] - wind_b
+            x[3 + a] = w[a]
+        for i in range(n):
+            x[6 + i] = p[i]
+        basis_loads_into(QF, QM, x, Jp, cA, Mp, loads[0], loads[1])
     else:
-        F_a = zero3
-        M_a = zero3
+        for a in range(3):
+            loads[0, a] = 0.0
+            loads[1, a] = 0.0
+    for a in range(3):
+        loads[2, a] = loads[0, a]
+        loads[3, a] = loads[1, a]
     if thrust_on:
-        F_t = T * dir_b
-        M_t = np.array(
-            [
-                point_b[1] * F_t[2] - point_b[2] * F_t[1],
-                point_b[2] * F_t[0] - point_b[0] * F_t[2],
-                point_b[0] * F_t[1] - point_b[1] * F_t[0],
-            ]
-        )
-    else:
-        F_t = zero3
-        M_t = zero3
-    Vdot, wdot, qd, diag = eom_kernel(
-        m_tot, J, Jdot, d, dd, ddd, h, hdot, quat, V, w, F_a + F_t, M_a + M_t, g_b
-    )
-    ydot = np.empty_like(y)
-    for a in range(3):  # R_e dot = C_eb V_b (small products by hand: no BLAS call)
+        F0, F1, F2 = T * dir_b[0], T * dir_b[1], T * dir_b[2]
+        loads[2, 0] += F0
+        loads[2, 1] += F1
+        loads[2, 2] += F2
+        loads[3, 0] += point_b[1] * F2 - point_b[2] * F1
+        loads[3, 1] += point_b[2] * F0 - point_b[0] * F2
+        loads[3, 2] += point_b[0] * F1 - point_b[1] * F0
+    # g_b goes to the solve through ydot's V slot, overwritten right after
+    ydot[7], ydot[8], ydot[9] = gb0, gb1, gb2
+    v0, v1, v2, e0, e1, e2 = eom_solve(
+        m_tot, J, Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], V, w, loads[2], loads[3],
+        ydot[7:10],
+    )  # fmt: skip
+    for a in range(3):  # R_e dot = C_eb V_b
         ydot[a] = C[a, 0] * V[0] + C[a, 1] * V[1] + C[a, 2] * V[2]
-    ydot[3:7] = qd
-    ydot[7:10] = Vdot
-    ydot[10:13] = wdot
-    ydot[13 : 13 + n] = p
-    ydot[13 + n : 13 + 2 * n] = pdot
+    w0, w1, w2 = w[0], w[1], w[2]
+    ydot[3] = 0.5 * (-qx * w0 - qy * w1 - qz * w2)
+    ydot[4] = 0.5 * (qw * w0 + qy * w2 - qz * w1)
+    ydot[5] = 0.5 * (qw * w1 + qz * w0 - qx * w2)
+    ydot[6] = 0.5 * (qw * w2 + qx * w1 - qy * w0)
+    ydot[7], ydot[8], ydot[9] = v0, v1, v2
+    ydot[10], ydot[11], ydot[12] = e0, e1, e2
+    for i in range(n):
+        ydot[13 + i] = p[i]
+        ydot[13 + n + i] = pdot[i]
     ydot[13 + 2 * n] = Tdot
-    return ydot, pdot, F_a, M_a, J, Jdot, d, dd, ddd, h, diag, C
+    return J
+
+
+@njit(cache=True)
+def fast_rhs(y, qc, thr, act, thrust, mass, aero, env, cache):
+    """ydot of the morphing EOM with the frozen-shape aero basis (see :func:`rhs_into`)."""
+    ws = workspace(qc.shape[0], mass[4].shape[0])
+    ydot = np.empty_like(y)
+    rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot)
+    return ydot
+
+
+@njit(cache=True)
+def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
+    """:func:`rhs_into` and its diagnostics.
+
+    Returns (ydot, pdot, F_aero_b, M_aero_b, J, Jdot, d, dd, ddd, h_rel, diag (8, 3)
+    = M1..M4, F1..F4, C_eb).
+    """
+    ws = workspace(qc.shape[0], mass[4].shape[0])
+    ydot = np.empty_like(y)
+    J = rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot).copy()
+    pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
+    diag = eom_diag(
+        mass[9], Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10], y[10:13], ydot[7:10],
+        ydot[10:13],
+    )  # fmt: skip
+    return (ydot, pdot, loads[0].copy(), loads[1].copy(), J, Jdot, vec[0].copy(),
+            vec[1].copy(), vec[2].copy(), vec[3].copy(), diag, C)  # fmt: skip
 
 
 @njit(cache=True)
@@ -196,15 +238,41 @@ def post_step(y, qc, n, lower, upper):
 
 
 @njit(cache=True)
+def _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new):
+    """One classic RK4 step of :func:`rhs_into` into y_new, then :func:`post_step`.
+    ks: (5, ny) scratch (k1..k4 and the stage state)."""
+    ny = y.shape[0]
+    k1, k2, k3, k4, ys = ks[0], ks[1], ks[2], ks[3], ks[4]
+    rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, k1)
+    for i in range(ny):
+        ys[i] = y[i] + 0.5 * h * k1[i]
+    rhs_into(ys, qc, thr, act, thrust, mass, aero, env, cache, ws, k2)
+    for i in range(ny):
+        ys[i] = y[i] + 0.5 * h * k2[i]
+    rhs_into(ys, qc, thr, act, thrust, mass, aero, env, cache, ws, k3)
+    for i in range(ny):
+        ys[i] = y[i] + h * k3[i]
+    rhs_into(ys, qc, thr, act, thrust, mass, aero, env, cache, ws, k4)
+    for i in range(ny):
+        y_new[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    post_step(y_new, qc, qc.shape[0], act[2], act[3])
+
+
+@njit(cache=True)
+def _finite(y):
+    for i in range(y.shape[0]):
+        if not np.isfinite(y[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
 def rk4_step(y, qc, thr, h, act, thrust, mass, aero, env, cache):
-    """One classic RK4 step of :func:`fast_rhs` followed by :func:`post_step`."""
-    k1 = fast_rhs(y, qc, thr, act, thrust, mass, aero, env, cache)
-    k2 = fast_rhs(y + 0.5 * h * k1, qc, thr, act, thrust, mass, aero, env, cache)
-    k3 = fast_rhs(y + 0.5 * h * k2, qc, thr, act, thrust, mass, aero, env, cache)
-    k4 = fast_rhs(y + h * k3, qc, thr, act, thrust, mass, aero, env, cache)
-    y_new = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    n = qc.shape[0]
-    post_step(y_new, qc, n, act[2], act[3])
+    """One classic RK4 step followed by :func:`post_step`; returns the new state."""
+    ws = workspace(qc.shape[0], mass[4].shape[0])
+    ks = np.empty((5, y.shape[0]))
+    y_new = np.empty_like(y)
+    _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
     return y_new
 
 
@@ -214,12 +282,15 @@ def rk4_run(y, qc, thr, h, n_steps, act, thrust, mass, aero, env, cache):
 
     Returns (y, steps done). Used while the shape is held (no basis rebuild).
     """
+    ws = workspace(qc.shape[0], mass[4].shape[0])
+    ks = np.empty((5, y.shape[0]))
+    y = y.copy()
+    y_new = np.empty_like(y)
     for k in range(n_steps):
-        y_new = rk4_step(y, qc, thr, h, act, thrust, mass, aero, env, cache)
-        for i in range(y_new.shape[0]):
-            if not np.isfinite(y_new[i]):
-                return y, k
-        y = y_new
+        _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
+        if not _finite(y_new):
+            return y, k
+        y[:] = y_new
     return y, n_steps
 
 
@@ -229,16 +300,139 @@ def rk4_run_record(y, qc, thr, h, n_sub, n_out, act, thrust, mass, aero, env, ca
 
     Returns (Y (n_out, ny) states at the interval ends, intervals done, diverged).
     """
+    ws = workspace(qc.shape[0], mass[4].shape[0])
+    ks = np.empty((5, y.shape[0]))
     Y = np.empty((n_out, y.shape[0]))
+    y = y.copy()
+    y_new = np.empty_like(y)
     for k in range(n_out):
         for _ in range(n_sub):
-            y_new = rk4_step(y, qc, thr, h, act, thrust, mass, aero, env, cache)
-            for i in range(y_new.shape[0]):
-                if not np.isfinite(y_new[i]):
-                    return Y, k, True
-            y = y_new
+            _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
+            if not _finite(y_new):
+                return Y, k, True
+            y[:] = y_new
         Y[k] = y
     return Y, n_out, False
+
+
+@njit(cache=True)
+def mid_shape(y, qc, h, act):
+    """Predicted mid-step shape q + h/2 p + h^2/8 pdot (clipped to the limits) and the
+    mid-step rate p + h/2 pdot (the direction of motion), both (n,)."""
+    n = qc.shape[0]
+    q = y[13 : 13 + n]
+    p = y[13 + n : 13 + 2 * n]
+    pdot = _pdot(q, p, qc, act[0], act[1], act[2], act[3], act[4])
+    q_mid = np.empty(n)
+    rate = np.empty(n)
+    for i in range(n):
+        q_mid[i] = min(max(q[i] + 0.5 * h * p[i] + 0.125 * h * h * pdot[i], act[2][i]), act[3][i])
+        rate[i] = p[i] + 0.5 * h * pdot[i]
+    return q_mid, rate
+
+
+@njit(cache=True)
+def segment_pos(q, kq, tol):
+    """Position s in [0, 1] of shape q on the knot segment kq (1 or 3 knots, (nk, n)),
+    or -1 when q is farther than tol (rad, infinity norm) from it."""
+    n = q.shape[0]
+    if kq.shape[0] == 0:
+        return -1.0
+    if kq.shape[0] == 1:
+        for i in range(n):
+            if abs(q[i] - kq[0, i]) > tol:
+                return -1.0
+        return 0.0
+    num = 0.0
+    den = 0.0
+    for i in range(n):
+        d = kq[2, i] - kq[0, i]
+        num += (q[i] - kq[0, i]) * d
+        den += d * d
+    s = num / den
+    if s < 0.0 or s > 1.0:
+        return -1.0
+    for i in range(n):
+        if abs(q[i] - kq[0, i] - s * (kq[2, i] - kq[0, i])) > tol:
+            return -1.0
+    return s
+
+
+@njit(cache=True)
+def interp_into(s, QF3, QM3, Jp3, Mp3, QF, QM, Jp, Mp):
+    """Quadratic (Lagrange, nodes 0, 1/2, 1) interpolation of the knot bases at s into
+    QF, QM, Jp, Mp; with a single knot (or s = 0, s = 1) a copy of that knot's."""
+    if QF3.shape[0] == 1 or s == 0.0:
+        wa, wb, wc = 1.0, 0.0, 0.0
+    elif s == 1.0:
+        wa, wb, wc = 0.0, 0.0, 1.0
+    else:
+        wa, wb, wc = (2.0 * s - 1.0) * (s - 1.0), 4.0 * s * (1.0 - s), s * (2.0 * s - 1.0)
+    ia = 0
+    ib = min(1, QF3.shape[0] - 1)
+    ic = QF3.shape[0] - 1
+    for pair in range(4):
+        if pair == 0:
+            A, B, C, Z = QF3[ia].ravel(), QF3[ib].ravel(), QF3[ic].ravel(), QF.ravel()
+        elif pair == 1:
+            A, B, C, Z = QM3[ia].ravel(), QM3[ib].ravel(), QM3[ic].ravel(), QM.ravel()
+        elif pair == 2:
+            A, B, C, Z = Jp3[ia].ravel(), Jp3[ib].ravel(), Jp3[ic].ravel(), Jp.ravel()
+        else:
+            A, B, C, Z = Mp3[ia].ravel(), Mp3[ib].ravel(), Mp3[ic].ravel(), Mp.ravel()
+        if wb == 0.0 and wc == 0.0:
+            Z[:] = A
+        elif wa == 0.0 and wb == 0.0:
+            Z[:] = C
+        else:
+            for i in range(Z.shape[0]):
+                Z[i] = wa * A[i] + wb * B[i] + wc * C[i]
+
+
+@njit(cache=True)
+def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env, cache, tol):
+    """Up to n_steps RK4 steps while the wings move, each with the aero basis
+    interpolated on the knot segment at its mid-step shape (:func:`mid_shape`).
+
+    seg = (kq (nk, n), QF3 (nk, 3, K, K), QM3, Jp3 (nk, P, 3, n), cA (P,), Mp3 (nk, P, 3));
+    aero_on False: no aerodynamic loads (seg is then a placeholder).
+    Returns (y, steps done, code): code 0 all done, 1 a mid-step shape off the
+    segment (the caller places the next one), 2 the shape is held on its command,
+    3 a non-finite state (y is the last finite one).
+    """
+    kq, QF3, QM3, Jp3, cA, Mp3 = seg
+    n = qc.shape[0]
+    QF = np.empty(QF3.shape[1:])
+    QM = np.empty(QM3.shape[1:])
+    Jp = np.empty(Jp3.shape[1:])
+    Mp = np.empty(Mp3.shape[1:])
+    aero = (QF, QM, Jp, cA, Mp, aero_on)
+    ws = workspace(n, mass[4].shape[0])
+    ks = np.empty((5, y.shape[0]))
+    y = y.copy()
+    y_new = np.empty_like(y)
+    s_prev = -2.0
+    for k in range(n_steps):
+        held = True
+        for i in range(n):
+            c = min(max(qc[i], act[2][i]), act[3][i])
+            if y[13 + n + i] != 0.0 or y[13 + i] != c:
+                held = False
+                break
+        if held:
+            return y, k, 2
+        q_mid, _ = mid_shape(y, qc, h, act)
+        s = segment_pos(q_mid, kq, tol) if aero_on else 0.0
+        if s < 0.0:
+            return y, k, 1
+        if aero_on and s != s_prev:
+            interp_into(s, QF3, QM3, Jp3, Mp3, QF, QM, Jp, Mp)
+            s_prev = s
+        _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
+        if not _finite(y_new):
+            return y, k, 3
+        y[:] = y_new
+    return y, n_steps, 0
 
 
 @njit(cache=True)
@@ -339,7 +533,7 @@ class FastPath:
         n = self.n
         self.cache = (
             np.zeros(n), np.empty((L, 3)), np.empty((n, L, 3)), np.empty((n, n, L, 3)),
-            np.empty((3, 3)), np.empty((n, 3, 3)), np.empty((n, n, 3, 3)), np.zeros(1),
+            np.empty((3, 3)), np.empty((n, 3, 3)), np.empty((n, n, 3, 3)), np.zeros(1 + n),
         )  # fmt: skip
         self.rho = cfg.rho
         self.shape_tol = float(shape_tol)
@@ -347,7 +541,8 @@ class FastPath:
         self.aero_on = bool(cfg.aero)
         self._basis_q = None  # shape of the basis in self._aero (None: interpolated)
         self._aero = None
-        self._knots = []  # up to two (q, basis tuple): the current segment's ends
+        self._knots = []  # [] or [(q, basis tuple)] or three on a line: the segment
+        self._seg = None  # the knots stacked for the kernels
         self.n_basis_builds = 0
         if not self.aero_on:
             z = np.zeros((3, 6 + n, 6 + n))
@@ -359,9 +554,9 @@ class FastPath:
         if not self.aero_on:
             return
         if self._basis_q is not None:
-            self._knots = [(self._basis_q, self._aero)]
+            self._set_knots([(self._basis_q, self._aero)])
         else:
-            self._knots = []
+            self._set_knots([])
             self._aero = None
 
     def _build(self, q):
@@ -369,37 +564,44 @@ class FastPath:
         self.n_basis_builds += 1
         return (QF, QM, Jp, cA, Mp, True)
 
+    def _set_knots(self, knots):
+        """knots: [] or [(q, basis)] or three on a line; stacked for the kernels."""
+        self._knots = knots
+        if knots:
+            self._seg = (
+                np.array([k[0] for k in knots]),
+                *(np.stack([k[1][i] for k in knots]) for i in (0, 1, 2)),
+                knots[0][1][3], np.stack([k[1][4] for k in knots]),
+            )  # fmt: skip
+        else:
+            self._seg = None
+
     def _on_segment(self, q):
         """Position s in [0, 1] of q along the knot segment (within shape_tol), or None."""
-        if not self._knots:
+        if self._seg is None:
             return None
-        qa = self._knots[0][0]
-        if len(self._knots) == 1:
-            return 0.0 if np.max(np.abs(q - qa)) <= self.shape_tol else None
-        d = self._knots[-1][0] - qa
-        s = float(np.dot(q - qa, d) / np.dot(d, d))
-        if s < 0.0 or s > 1.0 or np.max(np.abs(q - qa - s * d)) > self.shape_tol:
-            return None
-        return s
+        s = segment_pos(q, self._seg[0], self.shape_tol)
+        return None if s < 0.0 else s
 
     def _interpolated(self, s):
-        """Quadratic (Lagrange) interpolation of the three knot bases at position s."""
-        if len(self._knots) == 1 or s == 0.0:
-            return self._knots[0][1]
-        A, B, C = (k[1] for k in self._knots)
-        if s == 1.0:
-            return C
-        wa, wb, wc = (2.0 * s - 1.0) * (s - 1.0), 4.0 * s * (1.0 - s), s * (2.0 * s - 1.0)
-        return tuple(wa * A[i] + wb * B[i] + wc * C[i] for i in (0, 1, 2)) + (
-            A[3], wa * A[4] + wb * B[4] + wc * C[4], True,
-        )  # fmt: skip
+        """The segment's basis tuple at position s (see :func:`interp_into`)."""
+        kq, QF3, QM3, Jp3, cA, Mp3 = self._seg
+        out = tuple(np.empty(a.shape[1:]) for a in (QF3, QM3, Jp3, Mp3))
+        interp_into(s, QF3, QM3, Jp3, Mp3, *out)
+        return (out[0], out[1], out[2], cA, out[3], True)
+
+    def cover(self, q_mid, direction):
+        """Make the knot segment cover shape q_mid, placing new knots along direction
+        (n,), the shape's rate of change, when it does not (see the class docstring)."""
+        if self._on_segment(q_mid) is not None:
+            return
+        self._new_segment(q_mid, direction)
+        if self._on_segment(q_mid) is None:  # (e.g. at a morph limit): exact basis
+            self._set_knots([(q_mid.copy(), self._build(q_mid))])
+        self._basis_q = None
 
     def aero_for(self, q_mid, exact: bool = False, direction=None):
-        """Basis tuple for shape q_mid: exact (``exact=True``) or from the knot segment.
-
-        direction (n,): the shape's rate of change, along which a new segment's
-        knots are placed ahead of q_mid (see the class docstring).
-        """
+        """Basis tuple for shape q_mid: exact (``exact=True``) or from the knot segment."""
         if not self.aero_on:
             return self._aero
         if exact:
@@ -411,17 +613,10 @@ class FastPath:
                 else:
                     self._aero = self._build(q_mid)
                 self._basis_q = q_mid.copy()
-                self._knots = [(self._basis_q, self._aero)]
+                self._set_knots([(self._basis_q, self._aero)])
             return self._aero
-        s = self._on_segment(q_mid)
-        if s is None:
-            self._new_segment(q_mid, direction)
-            s = self._on_segment(q_mid)
-        if s is None:  # no segment can cover q_mid (e.g. at a morph limit): exact basis
-            self._knots = [(q_mid.copy(), self._build(q_mid))]
-            s = 0.0
-        self._aero = self._interpolated(s)
-        self._basis_q = None
+        self.cover(q_mid, direction)
+        self._aero = self._interpolated(self._on_segment(q_mid))
         return self._aero
 
     def _reach(self, q, u):
@@ -440,7 +635,7 @@ class FastPath:
         that covers q, else from a new knot at q (u: the direction of motion)."""
         u = None if direction is None else np.asarray(direction, float)
         if u is None or not np.any(u):
-            self._knots = [(q.copy(), self._build(q))]
+            self._set_knots([(q.copy(), self._build(q))])
             return
         u = u / np.max(np.abs(u))
         if self._knots:
@@ -449,11 +644,11 @@ class FastPath:
             if t > 0.0:
                 s = float(np.dot(q - qk, u)) / t
                 if 0.0 <= s <= 1.0 and np.max(np.abs(q - qk - s * t * u)) <= self.shape_tol:
-                    self._knots = [(qk, bk)] + self._ahead(qk, u, t)
+                    self._set_knots([(qk, bk)] + self._ahead(qk, u, t))
                     return
         t = self._reach(q, u)
         start = (q.copy(), self._build(q))
-        self._knots = [start] + (self._ahead(q, u, t) if t > 0.0 else [])
+        self._set_knots([start] + (self._ahead(q, u, t) if t > 0.0 else []))
 
     def _ahead(self, q, u, t):
         mid = q + (0.5 * t) * u
@@ -511,24 +706,26 @@ class FastPath:
         n = self.n
         k = 0
         while k < n_steps:
-            q = y[13 : 13 + n]
-            p = y[13 + n : 13 + 2 * n]
-            if not np.any(p) and np.array_equal(q, np.clip(qc, self.act[2], self.act[3])):
+            if self.held(y, qc):
                 # shape held for the rest of the interval: one compiled call
-                aero = self.aero_for(q.copy(), exact=True)
+                aero = self.aero_for(y[13 : 13 + n].copy(), exact=True)
                 y, done = rk4_run(
                     y, qc, thr, h, n_steps - k, self.act, self.thrust, self.mass, aero,
                     self.env, self.cache,
                 )  # fmt: skip
                 return y, k + done
-            pdot = _pdot(q, p, qc, *self.act)
-            q_mid = np.clip(q + 0.5 * h * p + 0.125 * h * h * pdot, self.act[2], self.act[3])
-            aero = self.aero_for(q_mid, direction=p + (0.5 * h) * pdot)
-            y_new = rk4_step(
-                y, qc, thr, h, self.act, self.thrust, self.mass, aero, self.env, self.cache
-            )
-            if not np.all(np.isfinite(y_new)):
+            if self.aero_on:
+                q_mid, rate = mid_shape(y, qc, h, self.act)
+                self.cover(q_mid, rate)
+                seg = self._seg
+            else:
+                a = self._aero
+                seg = (np.zeros((1, n)), a[0][None], a[1][None], a[2][None], a[3], a[4][None])
+            y, done, code = rk4_run_moving(
+                y, qc, thr, h, n_steps - k, self.act, self.thrust, self.mass, seg, self.aero_on,
+                self.env, self.cache, self.shape_tol,
+            )  # fmt: skip
+            k += done
+            if code == 3:
                 return y, k
-            y = y_new
-            k += 1
         return y, k

@@ -134,12 +134,26 @@ def _pose_lumps(parent, axis, hinge, gains, q, X0, body, m, R, t, X, J):
 def lumps_fd_derivatives(
     parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
 ):
+    """All of :func:`lumps_fd_derivatives_of` (every morph variable)."""
+    need = np.ones(q.shape[0], dtype=np.uint8)
+    lumps_fd_derivatives_of(
+        parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo, dJ, HJ
+    )
+
+
+@njit(cache=True)
+def lumps_fd_derivatives_of(
+    parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo, dJ, HJ
+):
     """Central-difference q-derivatives of the lump positions and of J (eqs. 25-29).
 
     Inputs: joint-tree arrays (see :class:`~morphgym.geometry.kinematics.JointTree`),
     X0 (L, 3) design-pose lumps, body (L,), m (L,), q (n,), delta (rad),
     coupled (n, n) uint8: 0 where no rigid body depends on both q_j and q_k, so
-    the mixed derivative is exactly zero and its four poses are skipped.
+    the mixed derivative is exactly zero and its four poses are skipped;
+    need (n,) uint8: derivatives are computed for the variables with need = 1
+    only (and mixed ones for pairs of them); the others' entries are left as
+    they were (the compiled path asks only for the variables that move).
     Outputs (filled): X (L, 3), dX (n, L, 3) = dr/dq_k, HX (n, n, L, 3) =
     d2r/dq_j dq_k, Jo (3, 3), dJ (n, 3, 3), HJ (n, n, 3, 3).
     """
@@ -162,6 +176,8 @@ def lumps_fd_derivatives(
     invsq = 1.0 / (delta * delta)
     inv4sq = 0.25 * invsq
     for u in range(n):
+        if need[u] == 0:
+            continue
         qq[u] = q[u] + delta
         _pose_lumps(parent, axis, hinge, gains, qq, X0, body, m, R, t, Xa, Ja)
         qq[u] = q[u] - delta
@@ -177,6 +193,8 @@ def lumps_fd_derivatives(
                 HJ[u, u, a, b] = (Ja[a, b] - 2.0 * Jo[a, b] + Jb[a, b]) * invsq
     for u in range(n):
         for v in range(u + 1, n):
+            if need[u] == 0 or need[v] == 0:
+                continue
             if coupled[u, v] == 0:
                 for i in range(L):
                     for a in range(3):
@@ -310,11 +328,16 @@ def lumps_rates(X, dX, HX, dJ, m, p, pdot, V, A, vec, Jdot):
             v = 0.0
             acc = 0.0
             for k in range(n):
+                # variables at rest contribute exact zeros: skipped, so that their
+                # derivative entries need not have been computed
+                if p[k] == 0.0 and pdot[k] == 0.0:
+                    continue
                 v += dX[k, i, a] * p[k]
                 acc += dX[k, i, a] * pdot[k]
                 s = 0.0
                 for j in range(n):
-                    s += HX[j, k, i, a] * p[j]
+                    if p[j] != 0.0:
+                        s += HX[j, k, i, a] * p[j]
                 acc += s * p[k]
             V[i, a] = v
             A[i, a] = acc
@@ -345,7 +368,8 @@ def lumps_rates(X, dX, HX, dJ, m, p, pdot, V, A, vec, Jdot):
         for b in range(3):
             s = 0.0
             for k in range(n):
-                s += dJ[k, a, b] * p[k]
+                if p[k] != 0.0:
+                    s += dJ[k, a, b] * p[k]
             Jdot[a, b] = s
 
 
