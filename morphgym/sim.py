@@ -765,12 +765,12 @@ class Simulator:
             vec["euler"][:, 0] = np.arctan2(Cs[:, 2, 1], Cs[:, 2, 2])
             vec["euler"][:, 1] = -np.arcsin(np.clip(Cs[:, 2, 0], -1.0, 1.0))
             vec["euler"][:, 2] = np.arctan2(Cs[:, 1, 0], Cs[:, 0, 0])
-        for i, (_, _, _, _, dg) in enumerate(outs):
-            pdot[i] = dg["pdot"]
-            J[i] = dg["J"]
-            Jdot[i] = dg["Jdot"]
+        if K:  # one stack per field (a Python loop per output and field costs more)
+            pdot = np.array([o[4]["pdot"] for o in outs], dtype=float).reshape(K, n)
+            J = np.array([o[4]["J"] for o in outs], dtype=float)
+            Jdot = np.array([o[4]["Jdot"] for o in outs], dtype=float)
             for k in _HIST_DIAG:
-                vec[k][i] = dg[k]
+                vec[k] = np.array([o[4][k] for o in outs], dtype=float)
         return History(
             morph_names=self.ac.morph_names,
             t=t,

@@ -35,9 +35,10 @@ from morphgym.geometry import kinematics as kin
 def basis_loads(QF, QM, x, Jp, cA, Mp):
     """Loads (F_b, M_b) from the quadratic basis plus per-panel parasite drag.
 
-    QF, QM: (3, K, K) symmetric; x: (K,) = [u_b, omega_b, p]; Jp: (P, 3, n) maps
-    p -> morphing part of v_air at the parasite panels' midpoints Mp (P, 3), where
-    v_air = -u_b + Mp x omega_b + Jp p; cA: (P,) 0.5 rho cd0 area.
+    QF, QM: (3, K, K) symmetric; x: (K,) = [u_b, omega_b, p]; Jp: (3, n, P) maps
+    p -> morphing part of v_air at the parasite panels' midpoints Mp (3, P), where
+    v_air = -u_b + Mp x omega_b + Jp p; cA: (P,) 0.5 rho cd0 area. Coordinates
+    first (3, P) so that the per-panel loop vectorises.
     """
     F = np.empty(3)
     M = np.empty(3)
@@ -99,56 +100,66 @@ def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
 
 @njit(cache=True)
 def _parasite_held(x, Mp, cA):
-    """Parasite drag 0.5 rho cd0 A |v| v and its moment, v = -u_b + Mp x omega_b.
-
-    Kept apart from :func:`_parasite_moving`: as one loop with a branch inside,
-    this (the held-shape case, most of a flight) runs at half the speed."""
+    """Parasite drag 0.5 rho cd0 A |v| v and its moment, v = -u_b + Mp x omega_b."""
+    P = cA.shape[0]
+    f = np.empty((3, P))
     u0, u1, u2 = x[0], x[1], x[2]
     w0, w1, w2 = x[3], x[4], x[5]
-    F0 = F1 = F2 = 0.0
-    M0 = M1 = M2 = 0.0
-    for j in range(Mp.shape[0]):
-        m0, m1, m2 = Mp[j, 0], Mp[j, 1], Mp[j, 2]
-        v0 = m1 * w2 - m2 * w1 - u0
-        v1 = m2 * w0 - m0 * w2 - u1
-        v2 = m0 * w1 - m1 * w0 - u2
-        s = cA[j] * np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        f0, f1, f2 = s * v0, s * v1, s * v2
-        F0 += f0
-        F1 += f1
-        F2 += f2
-        M0 += m1 * f2 - m2 * f1
-        M1 += m2 * f0 - m0 * f2
-        M2 += m0 * f1 - m1 * f0
-    return F0, F1, F2, M0, M1, M2
+    X, Y, Z = Mp[0], Mp[1], Mp[2]
+    for j in range(P):  # no reduction in this loop: it vectorises (sqrt included)
+        a = Y[j] * w2 - Z[j] * w1 - u0
+        b = Z[j] * w0 - X[j] * w2 - u1
+        c = X[j] * w1 - Y[j] * w0 - u2
+        s = cA[j] * np.sqrt(a * a + b * b + c * c)
+        f[0, j] = s * a
+        f[1, j] = s * b
+        f[2, j] = s * c
+    return _parasite_sum(Mp, f)
 
 
 @njit(cache=True)
 def _parasite_moving(x, Mp, cA, Jp):
     """As :func:`_parasite_held` with the morphing velocity: v += Jp p."""
-    n = Jp.shape[2]
+    P = cA.shape[0]
+    n = Jp.shape[1]
+    f = np.empty((3, P))
     u0, u1, u2 = x[0], x[1], x[2]
     w0, w1, w2 = x[3], x[4], x[5]
+    X, Y, Z = Mp[0], Mp[1], Mp[2]
+    for j in range(P):
+        f[0, j] = Y[j] * w2 - Z[j] * w1 - u0
+        f[1, j] = Z[j] * w0 - X[j] * w2 - u1
+        f[2, j] = X[j] * w1 - Y[j] * w0 - u2
+    for i in range(n):
+        pi = x[6 + i]
+        if pi == 0.0:
+            continue
+        for c in range(3):
+            for j in range(P):
+                f[c, j] += Jp[c, i, j] * pi
+    for j in range(P):
+        a, b, c = f[0, j], f[1, j], f[2, j]
+        s = cA[j] * np.sqrt(a * a + b * b + c * c)
+        f[0, j] = s * a
+        f[1, j] = s * b
+        f[2, j] = s * c
+    return _parasite_sum(Mp, f)
+
+
+@njit(cache=True)
+def _parasite_sum(Mp, f):
+    """Total force and moment about O of the panel forces f (3, P) at Mp (3, P)."""
+    X, Y, Z = Mp[0], Mp[1], Mp[2]
     F0 = F1 = F2 = 0.0
     M0 = M1 = M2 = 0.0
-    for j in range(Mp.shape[0]):
-        m0, m1, m2 = Mp[j, 0], Mp[j, 1], Mp[j, 2]
-        v0 = m1 * w2 - m2 * w1 - u0
-        v1 = m2 * w0 - m0 * w2 - u1
-        v2 = m0 * w1 - m1 * w0 - u2
-        for i in range(n):
-            pi = x[6 + i]
-            v0 += Jp[j, 0, i] * pi
-            v1 += Jp[j, 1, i] * pi
-            v2 += Jp[j, 2, i] * pi
-        s = cA[j] * np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        f0, f1, f2 = s * v0, s * v1, s * v2
+    for j in range(f.shape[1]):
+        f0, f1, f2 = f[0, j], f[1, j], f[2, j]
         F0 += f0
         F1 += f1
         F2 += f2
-        M0 += m1 * f2 - m2 * f1
-        M1 += m2 * f0 - m0 * f2
-        M2 += m0 * f1 - m1 * f0
+        M0 += Y[j] * f2 - Z[j] * f1
+        M1 += Z[j] * f0 - X[j] * f2
+        M2 += X[j] * f1 - Y[j] * f0
     return F0, F1, F2, M0, M1, M2
 
 
@@ -263,9 +274,9 @@ def direct_basis(vlm, q, rho):
     QF, QM = _kj_quadratic(G, WG, GM, A, B, M, rho)
     ps = vlm.panels
     sel = ps.cd0 > 0.0
-    Jp = np.ascontiguousarray(-JM[sel])
+    Jp = np.ascontiguousarray(-JM[sel].transpose(1, 2, 0))  # (3, n, P)
     cA = np.ascontiguousarray(0.5 * rho * ps.cd0[sel] * ps.area[sel])
-    Mp = np.ascontiguousarray(M[sel])
+    Mp = np.ascontiguousarray(M[sel].T)  # (3, P)
     return QF, QM, Jp, cA, Mp
 
 

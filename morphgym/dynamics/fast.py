@@ -394,7 +394,7 @@ def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env,
     """Up to n_steps RK4 steps while the wings move, each with the aero basis
     interpolated on the knot segment at its mid-step shape (:func:`mid_shape`).
 
-    seg = (kq (nk, n), QF3 (nk, 3, K, K), QM3, Jp3 (nk, P, 3, n), cA (P,), Mp3 (nk, P, 3));
+    seg = (kq (nk, n), QF3 (nk, 3, K, K), QM3, Jp3 (nk, 3, n, P), cA (P,), Mp3 (nk, 3, P));
     aero_on False: no aerodynamic loads (seg is then a placeholder).
     Returns (y, steps done, code): code 0 all done, 1 a mid-step shape off the
     segment (the caller places the next one), 2 the shape is held on its command,
@@ -546,7 +546,7 @@ class FastPath:
         self.n_basis_builds = 0
         if not self.aero_on:
             z = np.zeros((3, 6 + n, 6 + n))
-            self._aero = (z, z, np.zeros((0, 3, n)), np.zeros(0), np.zeros((0, 3)), False)
+            self._aero = (z, z, np.zeros((3, n, 0)), np.zeros(0), np.zeros((3, 0)), False)
 
     def reset_segment(self) -> None:
         """Forget the knot segment (the exact basis of a held shape is kept: it depends

@@ -111,3 +111,42 @@ def test_fast_path_deterministic():
         hs.append(sim.run(tr.state, {"gull_left": 0.2}, t_end=0.5, dt_out=0.05))
     assert np.array_equal(hs[0].quat_eb, hs[1].quat_eb)
     assert np.array_equal(hs[0].M4, hs[1].M4)
+
+
+def _free_cmd(t):
+    """Asymmetric gull and ruddervon commands, held over each 0.02 s output interval."""
+    th = np.floor(t / DT_OUT + 1e-9) * DT_OUT
+    return {
+        "gull_left": ramp(th, 0.05, 0.1, 0.5, 0.1),
+        "gull_right": ramp(th, 0.2, 0.15, 0.5, 0.3),
+        "ruddervon_left": ramp(th, 0.1, 0.1, 0.0, 0.2),
+    }
+
+
+@pytest.mark.parametrize("model", ["full", "inertia_only", "rigid"])
+def test_fast_path_equals_exact_rk4_without_aero(model):
+    """With the aerodynamics off the compiled path makes no approximation: it must be the
+    exact RK4 path (same steps, commands held the same way) to round-off, for every EOM
+    variant, with gravity, thrust and the morphing terms in play. Measured after 0.6 s,
+    relative to each quantity's scale: 9.5e-9 (full: the central-difference Hessians,
+    delta 1e-4 rad, carry round-off of eps / delta^2 ~ 2e-8), 4e-11 (inertia_only),
+    7e-16 (rigid)."""
+    ac = morphgym.load_aircraft("gull_wing")
+    state = morphgym.State.flight(
+        ac, 40.0, alpha_deg=3.0, euler_deg=(10.0, 5.0, 0.0), omega_b=(0.3, -0.2, 0.1),
+        morph={"gull_left": 0.5, "gull_right": 0.5}, thrust=80.0, throttle=0.4,
+    )  # fmt: skip
+    hs = {}
+    for fast in (True, False):
+        sim = Simulator(ac, aero=False, model=model, integrator="rk4", dt=0.005, fast=fast)
+        hs[fast] = sim.run(state, _free_cmd, t_end=0.6, dt_out=DT_OUT)
+    a, b = hs[True], hs[False]
+    assert a.status == b.status == "ok"
+    assert len(a.t) == len(b.t) == 31
+    for k in ("quat_eb", "V_b", "omega_b", "R_e", "q", "p", "pdot", "M1", "M4", "F3", "r_cm"):
+        x, y = getattr(a, k), getattr(b, k)
+        scale = max(np.abs(y).max(), 1e-3)
+        assert np.abs(x - y).max() <= 1e-7 * scale, (k, np.abs(x - y).max(), scale)
+    assert np.abs(a.J - b.J).max() < 1e-12 * np.abs(b.J).max()
+    if model == "full":
+        assert np.abs(a.M4).max() > 1.0  # the morphing terms are really exercised
