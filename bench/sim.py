@@ -6,12 +6,13 @@
    0.1 s ramp, 60 s) at mesh="paper" with RK-Merson, rtol 1e-6: wall time,
    accepted/rejected steps, right-hand-side evaluations and lattice matrix
    builds. The paper needed about 90 s of CPU for this run (its Table 2).
-2. Fixed-step RK4 at mesh="coarse" (dt 5 ms, the RL setting) on the same
-   manoeuvre: simulated seconds per wall second.
+2. Fixed-step RK4 at mesh="coarse" (the compiled path, dt 10 ms by default,
+   --rk4-dt to change it) on 30 s of the same manoeuvre, outputs every 50 ms:
+   simulated seconds per wall second, and the lattice bases built (knots).
 
 Single-threaded (BLAS and numba threads pinned to 1). JSON keys:
 paper_turn_wall_s, paper_turn_steps, paper_turn_rejected, paper_turn_evals,
-paper_turn_vlm_builds, rk4_coarse_realtime_factor, ...
+paper_turn_vlm_builds, rk4_coarse_realtime_factor, rk4_coarse_basis_builds, ...
 """
 
 from __future__ import annotations
@@ -81,7 +82,7 @@ def main(argv=None) -> int:
     sim4 = Simulator(ac, integrator="rk4", dt=a.rk4_dt, mesh="coarse")
     asymmetric_run(sim4, ac, 3.0, 0.05, t_morph=0.2)  # morph and settle: every path
     best4 = None
-    for _ in range(a.repeat):
+    for _ in range(max(a.repeat, 5)):  # a short run: more repeats against timer noise
         sim4 = Simulator(ac, integrator="rk4", dt=a.rk4_dt, mesh="coarse")
         h4, wall4 = asymmetric_run(sim4, ac, 30.0, 0.05)
         if best4 is None or wall4 < best4[1]:
@@ -91,15 +92,16 @@ def main(argv=None) -> int:
         rk4_coarse_realtime_factor=30.0 / wall4,
         rk4_coarse_wall_s_30s=wall4,
         rk4_coarse_panels=sim4.vlm.n,
-        rk4_coarse_vlm_builds=h4.vlm_builds,
+        rk4_coarse_basis_builds=sim4.fast.n_basis_builds,
+        rk4_coarse_dt=a.rk4_dt,
     )
     print(
         f"RK4 dt {a.rk4_dt * 1e3:g} ms, mesh=coarse ({sim4.vlm.n} panels), "
         "30 s of the same manoeuvre:"
     )
     print(
-        f"  wall {wall4:.2f} s   real-time factor {30.0 / wall4:.0f}x   "
-        f"lattice builds {h4.vlm_builds}"
+        f"  wall {wall4 * 1e3:.1f} ms   real-time factor {30.0 / wall4:.0f}x   "
+        f"lattice bases built {sim4.fast.n_basis_builds}"
     )
     if a.json:
         os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)

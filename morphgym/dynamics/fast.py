@@ -8,12 +8,12 @@ exact quadratic basis of a frozen lattice shape (:mod:`morphgym.aero.basis`).
 Fast-path approximation (DESIGN.md section 6): within one RK4 step the
 lattice keeps the shape predicted for the middle of the step,
 ``q + h/2 p + h^2/8 pdot``; the morphing velocity in the boundary condition
-and all inertial terms stay exact at every stage. The basis is rebuilt (from
-the influence matrices, :func:`~morphgym.aero.basis.direct_basis`) at every step in
-which the shape moves and reused while it is held. Its error against the
-exact RK-Merson path is measured in ``tests/validation/test_fast_path.py``
-and written in the README. ``Simulator(integrator="rk4", fast=False)`` is
-the exact path.
+and all inertial terms stay exact at every stage. A held shape gets the exact
+basis of that shape (:func:`~morphgym.aero.basis.direct_basis`); while the
+wings move the basis is interpolated between exact ones built at knots along
+the shape's path (:class:`FastPath`). The error against the exact RK-Merson
+path is measured in ``tests/validation/test_fast_path.py`` and written in the
+README. ``Simulator(integrator="rk4", fast=False)`` is the exact path.
 """
 
 from __future__ import annotations
