@@ -315,26 +315,28 @@ class AeroBasisCache:
         self._repeats = 0
         self.enabled = vlm.wake == "body" and vlm.mach == 0.0  # direct_basis assumes both
         self.basis = AeroBasis(vlm, rho) if self.enabled else None
-        self._last_q = None
+        self._last_qb = None  # bytes of the last shape asked for, and of the basis' shape
+        self._basis_qb = None
         self.n_basis_builds = 0
         self.n_basis_evals = 0
 
     def loads(self, q, p, u_b, omega_b):
         """(F_b, M_b) for shape q, rates p, air-relative velocity u_b and body rates."""
         if self.enabled:
-            bq = self.basis.q
-            if bq is not None and np.array_equal(q, bq):
+            qb = q.tobytes()  # exact shape match (cheaper than np.array_equal)
+            if self._basis_qb == qb:
                 self.n_basis_evals += 1
                 return self.basis.loads(np.concatenate((u_b, omega_b, p)))
-            if self._last_q is not None and np.array_equal(q, self._last_q):
+            if self._last_qb == qb:
                 self._repeats += 1
                 if self._repeats >= self.patience:
                     self.basis.build(q)
+                    self._basis_qb = qb
                     self.n_basis_builds += 1
                     self.n_basis_evals += 1
                     return self.basis.loads(np.concatenate((u_b, omega_b, p)))
             else:
-                self._last_q = q.copy()
+                self._last_qb = qb
                 self._repeats = 0
         L = self.vlm.solve(u_b, omega_b, q, p, rho=self.basis.rho if self.basis else None)
         return L.F_b, L.M_b

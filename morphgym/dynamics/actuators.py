@@ -8,6 +8,20 @@ actuator states together with the rigid-body states.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, out):
+    """Eqs. 21-22 for every morph variable into out (n,), rad/s^2: the command is
+    clipped to the hard stops, and an acceleration that would push a rate beyond its
+    rate limit is zeroed. One kernel for the exact and the compiled paths."""
+    for i in range(q.shape[0]):
+        c = min(max(qc[i], lower[i]), upper[i])
+        a = -2.0 * zeta[i] * omega[i] * p[i] - omega[i] * omega[i] * (q[i] - c)
+        if abs(p[i]) >= rate_limit[i] and a * p[i] > 0.0:
+            a = 0.0
+        out[i] = a
 
 
 class MorphActuators:
@@ -53,10 +67,9 @@ class MorphActuators:
 
     def derivative(self, q: np.ndarray, p: np.ndarray, q_c: np.ndarray) -> np.ndarray:
         """pdot (n,), rad/s^2, for positions q, rates p and (unclipped) commands q_c."""
-        w = self.omega
-        pdot = -2.0 * self.zeta * w * p - w * w * (q - self.clip(q_c))
-        over = (np.abs(p) >= self.rate_limit) & (pdot * p > 0.0)
-        return np.where(over, 0.0, pdot)
+        out = np.empty(self.omega.shape[0])
+        pdot_into(q, p, q_c, self.omega, self.zeta, self.lower, self.upper, self.rate_limit, out)
+        return out
 
     def enforce_limits(self, q: np.ndarray, p: np.ndarray) -> bool:
         """Clamp q to its limits in place, zero outward rates; True if anything changed."""

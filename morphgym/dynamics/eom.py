@@ -394,15 +394,11 @@ class MorphingEOM:
     def _mass_state(self, q, p, pdot):
         """Mass terms; reused while (q, p, pdot) are unchanged (a held shape)."""
         c = self._mass_memo
-        if (
-            c is not None
-            and np.array_equal(q, c[0])
-            and np.array_equal(p, c[1])
-            and (np.array_equal(pdot, c[2]))
-        ):
-            return c[3]
+        key = q.tobytes() + p.tobytes() + pdot.tobytes()  # exact match (cheaper than numpy)
+        if c is not None and key == c[0]:
+            return c[1]
         ms = self.mass.evaluate(q, p, pdot)
-        self._mass_memo = (q.copy(), p.copy(), pdot.copy(), ms)
+        self._mass_memo = (key, ms)
         return ms
 
     def evaluate(

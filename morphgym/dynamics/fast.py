@@ -22,25 +22,15 @@ import numpy as np
 from numba import njit
 
 from morphgym.aero.basis import basis_loads_into, direct_basis
+from morphgym.dynamics.actuators import pdot_into
 from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
 from morphgym.dynamics.mass import lumps_fd_derivatives_of, lumps_rates
 
 
 @njit(cache=True)
-def _pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, out):
-    """Actuator accelerations (eqs. 21-22, hard-stop command clip, rate limit) into out."""
-    for i in range(q.shape[0]):
-        c = min(max(qc[i], lower[i]), upper[i])
-        a = -2.0 * zeta[i] * omega[i] * p[i] - omega[i] * omega[i] * (q[i] - c)
-        if abs(p[i]) >= rate_limit[i] and a * p[i] > 0.0:
-            a = 0.0
-        out[i] = a
-
-
-@njit(cache=True)
 def _pdot(q, p, qc, omega, zeta, lower, upper, rate_limit):
     out = np.empty(q.shape[0])
-    _pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, out)
+    pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, out)
     return out
 
 
@@ -82,7 +72,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     T = y[13 + 2 * n]
     V = y[7:10]
     w = y[10:13]
-    _pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, pdot)
+    pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, pdot)
     u = min(max(thr, 0.0), 1.0)
     Tdot = (u * T_max - T) / tau
     for r in range(5):
