@@ -576,12 +576,14 @@ class Simulator:
             prev = self.final_state
             if not (prev is not None and prev.t == state.t and np.array_equal(prev.vector(), y0)):
                 self.fast.reset_segment()
+            # the duration is passed as given (not as a difference of absolute times, whose
+            # rounding would change the step size from one sim.step to the next)
             res = self._run_fast(
-                state.t, y0, state.t + t_end, dt_out, cmd_fn, base_q, base_thr,
+                state.t, y0, float(t_end), dt_out, cmd_fn, base_q, base_thr,
                 outs if record else None,
             )  # fmt: skip
         else:
-            res = self._run_rk4(state.t, y0, state.t + t_end, dt_out, cmd_fn, base_q, base_thr)
+            res = self._run_rk4(state.t, y0, float(t_end), dt_out, cmd_fn, base_q, base_thr)
         # the integrator lands on the dt_out grid; diagnostics are evaluated there afterwards
         # (one extra right-hand side per output, none on the integration path)
         if record and self.fast is None:
@@ -622,13 +624,12 @@ class Simulator:
             float(thr),
         )
 
-    def _run_rk4(self, t0, y0, t_end, dt_out, cmd_fn, base_q, base_thr):
+    def _run_rk4(self, t0, y0, T, dt_out, cmd_fn, base_q, base_thr):
         """Exact fixed-step RK4: like the compiled path, the commands are held over each
         output interval (read at its start, not at every stage, so that a command that
         changes at an output time cannot leak into the last stage before it)."""
         eom = self.eom
-        n_out = max(1, int(round((t_end - t0) / dt_out)))
-        T = t_end - t0
+        n_out = max(1, int(round(T / dt_out)))
         ts, ys = [t0], [y0.copy()]
         y, t, status, n_steps = y0.copy(), t0, "ok", 0
         for k in range(n_out):
@@ -648,7 +649,7 @@ class Simulator:
                 break
         return _fixed_step_result(ts, ys, n_steps, status, t, y)
 
-    def _run_fast(self, t0, y0, t_end, dt_out, cmd_fn, base_q, base_thr, outs=None):
+    def _run_fast(self, t0, y0, T, dt_out, cmd_fn, base_q, base_thr, outs=None):
         """Compiled RK4 (:mod:`morphgym.dynamics.fast`): commands are held over each output
         interval (the control step), which is split into equal steps of at most ``dt``.
         Diagnostics at the outputs come from the same compiled model (``outs``)."""
@@ -664,8 +665,7 @@ class Simulator:
         t = t0
         status = "ok"
         n_steps = 0
-        n_out = max(1, int(round((t_end - t0) / dt_out)))
-        T = t_end - t0
+        n_out = max(1, int(round(T / dt_out)))
         n_sub = max(1, int(np.ceil(T / n_out / self.dt - 1e-9)))
         h = T / n_out / n_sub
         cmds = [self._commands_at(cmd_fn, t0 + k * T / n_out, base_q, base_thr)
@@ -716,7 +716,15 @@ class Simulator:
                     break
                 k += done
                 continue
-            y_new, done = fast.advance(y, q_c, thr, h, n_sub)
+            r = 1  # intervals ahead with these same commands: how far new knots can serve
+            while (
+                r < 8
+                and k + r < n_out
+                and cmds[k + r][1] == thr
+                and np.array_equal(cmds[k + r][0], q_c)
+            ):
+                r += 1
+            y_new, done = fast.advance(y, q_c, thr, h, n_sub, horizon=r * n_sub)
             n_steps += done
             if done < n_sub:
                 y = y_new

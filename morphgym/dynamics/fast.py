@@ -322,6 +322,63 @@ def mid_shape(y, qc, h, act):
 
 
 @njit(cache=True)
+def predict_mid_shapes(y, qc, h, m, act):
+    """The mid-step shapes (m, n) of the next m RK4 steps from state y with commands qc.
+
+    The actuators (eqs. 21-22) do not depend on the rest of the state, so their RK4
+    solution (hard stops and the settled snap of :func:`post_step` included) is that
+    of the full step, operation for operation: the shapes the lattice will be asked
+    for are known before the steps are taken.
+    """
+    n = qc.shape[0]
+    omega, zeta, lower, upper, rate_limit = act
+    q = y[13 : 13 + n].copy()
+    p = y[13 + n : 13 + 2 * n].copy()
+    out = np.empty((m, n))
+    a1 = np.empty(n)
+    a2 = np.empty(n)
+    a3 = np.empty(n)
+    a4 = np.empty(n)
+    q2 = np.empty(n)
+    p2 = np.empty(n)
+    for k in range(m):
+        pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, a1)
+        for i in range(n):
+            out[k, i] = min(max(q[i] + 0.5 * h * p[i] + 0.125 * h * h * a1[i], lower[i]), upper[i])
+            q2[i] = q[i] + 0.5 * h * p[i]
+            p2[i] = p[i] + 0.5 * h * a1[i]
+        pdot_into(q2, p2, qc, omega, zeta, lower, upper, rate_limit, a2)
+        v2 = p2.copy()
+        for i in range(n):
+            q2[i] = q[i] + 0.5 * h * v2[i]
+            p2[i] = p[i] + 0.5 * h * a2[i]
+        pdot_into(q2, p2, qc, omega, zeta, lower, upper, rate_limit, a3)
+        v3 = p2.copy()
+        for i in range(n):
+            q2[i] = q[i] + h * v3[i]
+            p2[i] = p[i] + h * a3[i]
+        pdot_into(q2, p2, qc, omega, zeta, lower, upper, rate_limit, a4)
+        for i in range(n):
+            qn = q[i] + (h / 6.0) * (p[i] + 2.0 * v2[i] + 2.0 * v3[i] + p2[i])
+            pn = p[i] + (h / 6.0) * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+            if qn < lower[i]:
+                qn = lower[i]
+                if pn < 0.0:
+                    pn = 0.0
+            elif qn > upper[i]:
+                qn = upper[i]
+                if pn > 0.0:
+                    pn = 0.0
+            c = min(max(qc[i], lower[i]), upper[i])
+            if abs(qn - c) < 1e-12 and abs(pn) < 1e-10:
+                qn = c
+                pn = 0.0
+            q[i] = qn
+            p[i] = pn
+    return out
+
+
+@njit(cache=True)
 def segment_pos(q, kq, tol):
     """Position s in [0, 1] of shape q on the knot segment kq (1 or 3 knots, (nk, n)),
     or -1 when q is farther than tol (rad, infinity norm) from it."""
@@ -528,10 +585,14 @@ class FastPath:
         self.rho = cfg.rho
         self.shape_tol = float(shape_tol)
         self.seg_len = float(seg_len)
+        # the middle knot's basis may differ from the mean of the ends' by this much
+        # (relative) before a segment is halved; smooth gull paths give 2e-3 to 3e-3
+        # over 0.1 rad, a narrow lattice feature 0.11
+        self.curv_tol = 6e-3
         self.aero_on = bool(cfg.aero)
-        self._basis_q = None  # shape of the basis in self._aero (None: interpolated)
         self._aero = None
         self._knots = []  # [] or [(q, basis tuple)] or three on a line: the segment
+        self._exact = {}  # shape bytes -> exact basis (the last few built)
         self._seg = None  # the knots stacked for the kernels
         self.n_basis_builds = 0
         if not self.aero_on:
@@ -539,20 +600,23 @@ class FastPath:
             self._aero = (z, z, np.zeros((3, n, 0)), np.zeros(0), np.zeros((3, 0)), False)
 
     def reset_segment(self) -> None:
-        """Forget the knot segment (the exact basis of a held shape is kept: it depends
-        on the shape alone)."""
-        if not self.aero_on:
-            return
-        if self._basis_q is not None:
-            self._set_knots([(self._basis_q, self._aero)])
-        else:
+        """Forget the knot segment, so that a run's result does not depend on what the
+        Simulator ran before (exact bases stay cached: they depend on the shape alone)."""
+        if self.aero_on:
             self._set_knots([])
-            self._aero = None
 
     def _build(self, q):
-        QF, QM, Jp, cA, Mp = direct_basis(self.vlm, q, self.rho)
-        self.n_basis_builds += 1
-        return (QF, QM, Jp, cA, Mp, True)
+        """The exact basis at shape q (cached by shape: a pure function of q)."""
+        key = q.tobytes()
+        b = self._exact.get(key)
+        if b is None:
+            QF, QM, Jp, cA, Mp = direct_basis(self.vlm, q, self.rho)
+            self.n_basis_builds += 1
+            b = (QF, QM, Jp, cA, Mp, True)
+            if len(self._exact) >= 8:
+                self._exact.pop(next(iter(self._exact)))
+            self._exact[key] = b
+        return b
 
     def _set_knots(self, knots):
         """knots: [] or [(q, basis)] or three on a line; stacked for the kernels."""
@@ -580,30 +644,27 @@ class FastPath:
         interp_into(s, QF3, QM3, Jp3, Mp3, *out)
         return (out[0], out[1], out[2], cA, out[3], True)
 
-    def cover(self, q_mid, direction):
+    def cover(self, q_mid, direction, ahead=None):
         """Make the knot segment cover shape q_mid, placing new knots along direction
-        (n,), the shape's rate of change, when it does not (see the class docstring)."""
+        (n,), the shape's rate of change, when it does not (see the class docstring).
+
+        ahead (m, n): the mid-step shapes of the next steps (q_mid first, from
+        :func:`predict_mid_shapes`); new knots are laid only where they will serve at
+        least as many steps as they cost bases, otherwise q_mid gets its exact basis.
+        """
         if self._on_segment(q_mid) is not None:
             return
-        self._new_segment(q_mid, direction)
-        if self._on_segment(q_mid) is None:  # (e.g. at a morph limit): exact basis
+        if not self._new_segment(q_mid, direction, ahead):
             self._set_knots([(q_mid.copy(), self._build(q_mid))])
-        self._basis_q = None
 
     def aero_for(self, q_mid, exact: bool = False, direction=None):
         """Basis tuple for shape q_mid: exact (``exact=True``) or from the knot segment."""
         if not self.aero_on:
             return self._aero
         if exact:
-            if self._basis_q is None or not np.array_equal(q_mid, self._basis_q):
-                for qk, bk in self._knots:
-                    if np.array_equal(qk, q_mid):
-                        self._aero = bk
-                        break
-                else:
-                    self._aero = self._build(q_mid)
-                self._basis_q = q_mid.copy()
-                self._set_knots([(self._basis_q, self._aero)])
+            # a held shape is where the next motion starts: its exact basis is the first knot
+            self._aero = self._build(q_mid)
+            self._set_knots([(q_mid.copy(), self._aero)])
             return self._aero
         self.cover(q_mid, direction)
         self._aero = self._interpolated(self._on_segment(q_mid))
@@ -620,30 +681,66 @@ class FastPath:
                 t = min(t, (lo[i] - q[i]) / u[i])
         return max(t, 0.0)
 
-    def _new_segment(self, q, direction):
-        """Knots at k, k + t/2 u, k + t u from the far knot k of the old segment when
-        that covers q, else from a new knot at q (u: the direction of motion)."""
+    def _covered(self, k, u, t, ahead):
+        """How many leading shapes of ahead lie on the segment k + [0, t] u (within tol)."""
+        c = 0
+        uu = float(np.dot(u, u))
+        for q in ahead:
+            s = float(np.dot(q - k, u)) / (t * uu)
+            if not (0.0 <= s <= 1.0 and np.max(np.abs(q - k - s * t * u)) <= self.shape_tol):
+                break
+            c += 1
+        return c
+
+    def _new_segment(self, q, direction, ahead=None) -> bool:
+        """Knots at k, k + t/2 u, k + t u, from the far knot k of the old segment when
+        that covers q (two new bases), else from q (three); False when neither would
+        serve as many of the coming steps (ahead) as it costs, or there is no room."""
         u = None if direction is None else np.asarray(direction, float)
         if u is None or not np.any(u):
-            self._set_knots([(q.copy(), self._build(q))])
-            return
+            return False
         u = u / np.max(np.abs(u))
+        # a segment must serve as many steps as the bases it costs (unknown future: lay it)
+        need_cont, need_fresh = (2, 3) if ahead is not None else (1, 1)
+        ahead = q[None, :] if ahead is None else ahead
         if self._knots:
             qk, bk = self._knots[-1]
             t = self._reach(qk, u)
-            if t > 0.0:
-                s = float(np.dot(q - qk, u)) / t
-                if 0.0 <= s <= 1.0 and np.max(np.abs(q - qk - s * t * u)) <= self.shape_tol:
-                    self._set_knots([(qk, bk)] + self._ahead(qk, u, t))
-                    return
+            if t > 0.0 and self._covered(qk, u, t, ahead[:1]) == 1:
+                if self._covered(qk, u, t, ahead) >= need_cont:
+                    knots = self._ahead(qk, bk, u, t)
+                    if knots is not None:
+                        self._set_knots(knots)
+                        return True
+                return False
         t = self._reach(q, u)
-        start = (q.copy(), self._build(q))
-        self._set_knots([start] + (self._ahead(q, u, t) if t > 0.0 else []))
+        if t <= 0.0 or self._covered(q, u, t, ahead) < need_fresh:
+            return False
+        knots = self._ahead(q.copy(), self._build(q), u, t)
+        if knots is None:
+            return False
+        self._set_knots(knots)
+        return True
 
-    def _ahead(self, q, u, t):
-        mid = q + (0.5 * t) * u
-        end = q + t * u
-        return [(mid, self._build(mid)), (end, self._build(end))]
+    def _ahead(self, k, bk, u, t):
+        """The three knots from k (basis bk) over k + [0, t] u, the segment halved while
+        the middle basis is farther than ``curv_tol`` (relative) from the mean of the
+        ends' (a lattice feature narrower than the segment); None below 0.005 rad."""
+        end_q = k + t * u
+        end = self._build(end_q)
+        while True:
+            mid_q = k + (0.5 * t) * u
+            mid = self._build(mid_q)
+            dev = 0.0
+            for i in (0, 1):  # QF, QM
+                scale = max(np.abs(bk[i]).max(), np.abs(end[i]).max())
+                dev = max(dev, np.abs(mid[i] - 0.5 * (bk[i] + end[i])).max() / scale)
+            if dev <= self.curv_tol:
+                return [(k, bk), (mid_q, mid), (end_q, end)]
+            t *= 0.5
+            if t < 0.005:
+                return None
+            end_q, end = mid_q, mid
 
     def diagnostics(self, y, qc, thr):
         """The History diagnostics at state y (same dict keys as MorphingEOM.evaluate).
@@ -653,10 +750,11 @@ class FastPath:
         otherwise the exact path (a lattice solve at y).
         """
         q = y[13 : 13 + self.n].copy()
-        if not self.aero_on or (self._basis_q is not None and np.array_equal(q, self._basis_q)):
+        # read-only on the knot segment: recording outputs must not change the run
+        if not self.aero_on:
             aero = self._aero
-        elif self.held(y, qc) or self._aero is None:
-            aero = self.aero_for(q, exact=True)
+        elif self.held(y, qc):
+            aero = self._build(q)
         else:
             s = self._on_segment(q)
             if s is None:
@@ -685,15 +783,20 @@ class FastPath:
 
     def diagnostics_held(self, Y, qc, thr) -> list[dict]:
         """Diagnostics dicts for states of a held-shape group (one compiled call)."""
-        aero = self.aero_for(Y[0, 13 : 13 + self.n].copy(), exact=True)
+        aero = self._build(Y[0, 13 : 13 + self.n].copy()) if self.aero_on else self._aero
         P, V, D, JJ, CC = diagnostics_many(
             Y, qc, thr, self.act, self.thrust, self.mass, aero, self.env, self.cache
         )
         return _diag_dicts(P, V, D, JJ, CC)
 
-    def advance(self, y, qc, thr, h, n_steps):
-        """Advance n_steps RK4 steps of size h (s) with commands qc (rad), thr; returns (y, k)."""
+    def advance(self, y, qc, thr, h, n_steps, horizon=None):
+        """Advance n_steps RK4 steps of size h (s) with commands qc (rad), thr; returns (y, k).
+
+        horizon: steps from now for which the commands are known to stay qc (at least
+        n_steps; default n_steps): how far ahead new knots may be judged useful.
+        """
         n = self.n
+        horizon = n_steps if horizon is None else max(int(horizon), n_steps)
         k = 0
         while k < n_steps:
             if self.held(y, qc):
@@ -706,7 +809,9 @@ class FastPath:
                 return y, k + done
             if self.aero_on:
                 q_mid, rate = mid_shape(y, qc, h, self.act)
-                self.cover(q_mid, rate)
+                if self._on_segment(q_mid) is None:
+                    m = min(horizon - k, 64)
+                    self.cover(q_mid, rate, predict_mid_shapes(y, qc, h, m, self.act))
                 seg = self._seg
             else:
                 a = self._aero
