@@ -671,6 +671,12 @@ class Simulator:
         cmds = [self._commands_at(cmd_fn, t0 + k * T / n_out, base_q, base_thr)
                 for k in range(n_out)]  # fmt: skip
         fast = self.fast
+        fast.set_envelope(self.envelope)  # checked after every step, as on the exact path
+
+        def stop_status(t, y):
+            why = self._stop_reason(t, y)
+            return f"stopped: {why or f'left envelope at t={t:.4f} s'}"
+
         k = 0
         while k < n_out:
             q_c, thr = cmds[k]
@@ -681,24 +687,20 @@ class Simulator:
                     k + r < n_out and cmds[k + r][1] == thr and np.array_equal(cmds[k + r][0], q_c)
                 ):
                     r += 1
-                Y, done, diverged = fast.run_held(y, q_c, thr, h, n_sub, r)
+                Y, done, code, y_last, j = fast.run_held(y, q_c, thr, h, n_sub, r)
                 times = t0 + (k + 1 + np.arange(done)) * T / n_out
-                stop_at, reason = done, None
-                i_stop, why = self._first_stop(times, Y[:done])
-                if i_stop is not None:
-                    stop_at, reason = i_stop + 1, why
-                if stop_at:
-                    dgs = fast.diagnostics_held(Y[:stop_at], q_c, thr) if outs is not None else ()
-                    for i in range(stop_at):
+                if done:
+                    dgs = fast.diagnostics_held(Y[:done], q_c, thr) if outs is not None else ()
+                    for i in range(done):
                         ts.append(times[i])
                         ys.append(Y[i].copy())
                         if outs is not None:
                             # an output is reported under the command in force from its
                             # time on (as on the RK-Merson path): the next one at a change
-                            j = k + 1 + i
+                            jj = k + 1 + i
                             nq, nthr = (
-                                cmds[j]
-                                if j < n_out
+                                cmds[jj]
+                                if jj < n_out
                                 else self._commands_at(cmd_fn, times[i], base_q, base_thr)
                             )
                             if nthr == thr and np.array_equal(nq, q_c):
@@ -706,13 +708,17 @@ class Simulator:
                             else:
                                 dg = fast.diagnostics(Y[i], nq, nthr)
                                 outs.append((times[i], Y[i].copy(), nq, nthr, dg))
-                    y, t = Y[stop_at - 1].copy(), times[stop_at - 1]
-                n_steps += stop_at * n_sub
-                if reason:
-                    status = f"stopped: {reason}"
-                    break
-                if diverged:
-                    status = "diverged: non-finite state"
+                    y, t = Y[done - 1].copy(), times[done - 1]
+                n_steps += done * n_sub
+                if code:  # diverged (1) or left the envelope (2) inside interval k + done
+                    n_steps += j
+                    kk = k + done
+                    t = t0 + (kk + 1) * T / n_out if j == n_sub else t0 + kk * T / n_out + j * h
+                    y = y_last.copy()
+                    status = stop_status(t, y) if code == 2 else "diverged: non-finite state"
+                    ts.append(t)
+                    ys.append(y.copy())
+                    rec(t, y)
                     break
                 k += done
                 continue
@@ -724,23 +730,19 @@ class Simulator:
                 and np.array_equal(cmds[k + r][0], q_c)
             ):
                 r += 1
-            y_new, done = fast.advance(y, q_c, thr, h, n_sub, horizon=r * n_sub)
+            y_new, done, code = fast.advance(y, q_c, thr, h, n_sub, horizon=r * n_sub)
             n_steps += done
-            if done < n_sub:
-                y = y_new
-                t = t + done * h
-                status = "diverged: non-finite state"
-                ts.append(t)
-                ys.append(y.copy())
-                rec(t, y)
-                break
-            y, t = y_new, t0 + (k + 1) * T / n_out
+            y = y_new
+            t = t0 + (k + 1) * T / n_out if done == n_sub else t0 + k * T / n_out + done * h
             ts.append(t)
             ys.append(y.copy())
             rec(t, y)
-            reason = self._stop_reason(t, y)
-            if reason:
-                status = f"stopped: {reason}"
+            if code == 3:
+                status = "diverged: non-finite state"
+                break
+            reason = self._stop_reason(t, y) if code == 0 else None
+            if code == 4 or reason:
+                status = stop_status(t, y)
                 break
             k += 1
         return _fixed_step_result(ts, ys, n_steps, status, t, y)

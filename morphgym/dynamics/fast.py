@@ -18,6 +18,8 @@ README. ``Simulator(integrator="rk4", fast=False)`` is the exact path.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -267,10 +269,37 @@ def rk4_step(y, qc, thr, h, act, thrust, mass, aero, env, cache):
 
 
 @njit(cache=True)
-def rk4_run(y, qc, thr, h, n_steps, act, thrust, mass, aero, env, cache):
-    """``n_steps`` RK4 steps with a held aero basis; stops early on a non-finite state.
+def outside(y, envl, wind_e):
+    """True when state y is outside the validity envelope (as Simulator._stop_reason).
 
-    Returns (y, steps done). Used while the shape is held (no basis rebuild).
+    envl = (omega_max rad/s, airspeed_min, airspeed_max m/s, alpha_max_deg,
+    beta_max_deg, aero_on): alpha, beta and airspeed are checked with aero on only.
+    """
+    omega_max, v_min, v_max, a_max, b_max, aero_on = envl
+    if math.sqrt(y[10] * y[10] + y[11] * y[11] + y[12] * y[12]) > omega_max:
+        return True
+    if not aero_on:
+        return False
+    C = np.empty((3, 3))
+    quat_dcm_into(y[3:7], C)
+    v0 = y[7] - (C[0, 0] * wind_e[0] + C[1, 0] * wind_e[1] + C[2, 0] * wind_e[2])
+    v1 = y[8] - (C[0, 1] * wind_e[0] + C[1, 1] * wind_e[1] + C[2, 1] * wind_e[2])
+    v2 = y[9] - (C[0, 2] * wind_e[0] + C[1, 2] * wind_e[1] + C[2, 2] * wind_e[2])
+    V = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    if V < v_min or V > v_max:
+        return True
+    if abs(math.degrees(math.atan2(v2, v0))) > a_max:
+        return True
+    beta = math.asin(max(-1.0, min(1.0, v1 / V))) if V > 0.0 else 0.0
+    return abs(math.degrees(beta)) > b_max
+
+
+@njit(cache=True)
+def rk4_run(y, qc, thr, h, n_steps, act, thrust, mass, aero, env, cache, envl):
+    """``n_steps`` RK4 steps with a held aero basis, the envelope checked after each.
+
+    Returns (y, steps done, code): code 0 all done; 3 a non-finite state (y is the
+    last finite one); 4 y left the envelope at the last step done.
     """
     ws = workspace(qc.shape[0], mass[4].shape[0])
     ks = np.empty((5, y.shape[0]))
@@ -279,16 +308,21 @@ def rk4_run(y, qc, thr, h, n_steps, act, thrust, mass, aero, env, cache):
     for k in range(n_steps):
         _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
         if not _finite(y_new):
-            return y, k
+            return y, k, 3
         y[:] = y_new
-    return y, n_steps
+        if outside(y, envl, env[1]):
+            return y, k + 1, 4
+    return y, n_steps, 0
 
 
 @njit(cache=True)
-def rk4_run_record(y, qc, thr, h, n_sub, n_out, act, thrust, mass, aero, env, cache):
+def rk4_run_record(y, qc, thr, h, n_sub, n_out, act, thrust, mass, aero, env, cache, envl):
     """``n_out`` intervals of ``n_sub`` RK4 steps with held commands and a held shape.
 
-    Returns (Y (n_out, ny) states at the interval ends, intervals done, diverged).
+    Returns (Y (n_out, ny) states at the interval ends, intervals done, code, y_last,
+    j): code 0 all done; 1 a non-finite state in interval ``done`` after j good steps
+    (y_last the last finite state); 2 y_last left the envelope at step j (1..n_sub)
+    of interval ``done``.
     """
     ws = workspace(qc.shape[0], mass[4].shape[0])
     ks = np.empty((5, y.shape[0]))
@@ -296,13 +330,15 @@ def rk4_run_record(y, qc, thr, h, n_sub, n_out, act, thrust, mass, aero, env, ca
     y = y.copy()
     y_new = np.empty_like(y)
     for k in range(n_out):
-        for _ in range(n_sub):
+        for j in range(n_sub):
             _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
             if not _finite(y_new):
-                return Y, k, True
+                return Y, k, 1, y, j
             y[:] = y_new
+            if outside(y, envl, env[1]):
+                return Y, k, 2, y, j + 1
         Y[k] = y
-    return Y, n_out, False
+    return Y, n_out, 0, y, n_sub
 
 
 @njit(cache=True)
@@ -437,7 +473,7 @@ def interp_into(s, QF3, QM3, Jp3, Mp3, QF, QM, Jp, Mp):
 
 
 @njit(cache=True)
-def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env, cache, tol):
+def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env, cache, tol, envl):
     """Up to n_steps RK4 steps while the wings move, each with the aero basis
     interpolated on the knot segment at its mid-step shape (:func:`mid_shape`).
 
@@ -445,7 +481,8 @@ def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env,
     aero_on False: no aerodynamic loads (seg is then a placeholder).
     Returns (y, steps done, code): code 0 all done, 1 a mid-step shape off the
     segment (the caller places the next one), 2 the shape is held on its command,
-    3 a non-finite state (y is the last finite one).
+    3 a non-finite state (y is the last finite one), 4 y left the envelope (envl, see
+    :func:`outside`) at the last step done.
     """
     kq, QF3, QM3, Jp3, cA, Mp3 = seg
     n = qc.shape[0]
@@ -479,6 +516,8 @@ def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env,
         if not _finite(y_new):
             return y, k, 3
         y[:] = y_new
+        if outside(y, envl, env[1]):
+            return y, k + 1, 4
     return y, n_steps, 0
 
 
@@ -595,9 +634,18 @@ class FastPath:
         self._exact = {}  # shape bytes -> exact basis (the last few built)
         self._seg = None  # the knots stacked for the kernels
         self.n_basis_builds = 0
+        self.set_envelope(sim.envelope)
         if not self.aero_on:
             z = np.zeros((3, 6 + n, 6 + n))
             self._aero = (z, z, np.zeros((3, n, 0)), np.zeros(0), np.zeros((3, 0)), False)
+
+    def set_envelope(self, envelope) -> None:
+        """The validity envelope the kernels check after every step (sim.Envelope)."""
+        e = envelope
+        self.envl = (
+            float(e.omega_max), float(e.airspeed_min), float(e.airspeed_max),
+            float(e.alpha_max_deg), float(e.beta_max_deg), self.aero_on,
+        )  # fmt: skip
 
     def reset_segment(self) -> None:
         """Forget the knot segment, so that a run's result does not depend on what the
@@ -778,7 +826,7 @@ class FastPath:
         aero = self.aero_for(y[13 : 13 + self.n].copy(), exact=True)
         return rk4_run_record(
             y, qc, thr, h, n_sub, n_out, self.act, self.thrust, self.mass, aero, self.env,
-            self.cache,
+            self.cache, self.envl,
         )  # fmt: skip
 
     def diagnostics_held(self, Y, qc, thr) -> list[dict]:
@@ -790,10 +838,12 @@ class FastPath:
         return _diag_dicts(P, V, D, JJ, CC)
 
     def advance(self, y, qc, thr, h, n_steps, horizon=None):
-        """Advance n_steps RK4 steps of size h (s) with commands qc (rad), thr; returns (y, k).
+        """Advance up to n_steps RK4 steps of size h (s) with commands qc (rad), thr.
 
         horizon: steps from now for which the commands are known to stay qc (at least
         n_steps; default n_steps): how far ahead new knots may be judged useful.
+        Returns (y, steps done, code): code 0 all done, 3 a non-finite state (y the
+        last finite one), 4 y left the envelope at the last step done.
         """
         n = self.n
         horizon = n_steps if horizon is None else max(int(horizon), n_steps)
@@ -802,11 +852,11 @@ class FastPath:
             if self.held(y, qc):
                 # shape held for the rest of the interval: one compiled call
                 aero = self.aero_for(y[13 : 13 + n].copy(), exact=True)
-                y, done = rk4_run(
+                y, done, code = rk4_run(
                     y, qc, thr, h, n_steps - k, self.act, self.thrust, self.mass, aero,
-                    self.env, self.cache,
+                    self.env, self.cache, self.envl,
                 )  # fmt: skip
-                return y, k + done
+                return y, k + done, code
             if self.aero_on:
                 q_mid, rate = mid_shape(y, qc, h, self.act)
                 if self._on_segment(q_mid) is None:
@@ -818,9 +868,9 @@ class FastPath:
                 seg = (np.zeros((1, n)), a[0][None], a[1][None], a[2][None], a[3], a[4][None])
             y, done, code = rk4_run_moving(
                 y, qc, thr, h, n_steps - k, self.act, self.thrust, self.mass, seg, self.aero_on,
-                self.env, self.cache, self.shape_tol,
+                self.env, self.cache, self.shape_tol, self.envl,
             )  # fmt: skip
             k += done
-            if code == 3:
-                return y, k
-        return y, k
+            if code in (3, 4):
+                return y, k, code
+        return y, k, 0
