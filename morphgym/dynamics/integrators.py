@@ -620,7 +620,9 @@ class RKMerson:
             accepted = err <= 1.0
             if not accepted and finite and self.accept_at_h_min:
                 h_floor = max(8.0 * math.ulp(t), h_min)
-                if h <= h_floor * (1.0 + 1e-12) and not land:
+                # a landing step counts too: a command that jumps at an output time
+                # makes the step that lands there fail at every size
+                if h <= h_floor * (1.0 + 1e-12):
                     accepted = True
                     self.n_forced += 1
             sa.append(accepted)

@@ -454,3 +454,33 @@ def test_per_component_atol():
         van_der_pol, 0.0, [2.0, 0.0], 2.0, dt_out=1.0
     )
     assert res.ok and res.y_out.shape == (3, 2)
+
+
+def _jump_rhs(t, y):
+    """y' = -2 y + 1000 u(t), u a unit step at t = 0.3 read the way a controller's held
+    command usually is (floor of t / 0.1 with a small guard: it switches just before
+    the grid time, so the step landing on 0.3 sees it at its last stage)."""
+    u = 1.0 if math.floor(t / 0.1 + 1e-9) >= 3 else 0.0
+    return np.array([-2.0 * y[0] + 1000.0 * u])
+
+
+def _jump_exact(t):
+    decay = np.exp(-2.0 * t)
+    return np.where(t < 0.3, decay, decay + 500.0 * (1.0 - np.exp(-2.0 * (t - 0.3))))
+
+
+def test_merson_accepts_a_landing_step_at_h_min_across_a_command_jump():
+    """A large jump in the forcing at an output time: every step landing there fails,
+    down to h_min. With accept_at_h_min that landing step is accepted at h_min (counted
+    in n_forced) and the solution follows the exact one; without it the run ends in
+    underflow. (Landing steps were once excluded from the forced acceptance, so a
+    Simulator run with such a command jump ended in underflow.)"""
+    kw = dict(rtol=1e-10, atol=1e-12, h_min=1e-9, h_max=0.05)
+    integ = RKMerson(accept_at_h_min=True, **kw)
+    res = integ.integrate(_jump_rhs, 0.0, [1.0], 0.6, dt_out=0.1)
+    assert res.status == "ok", res.status
+    assert integ.n_forced == 1
+    err = np.abs(res.y_out[:, 0] - _jump_exact(res.t_out)).max()
+    assert err < 1e-6, err  # measured 8.5e-8 (the jump drives y to ~500)
+    res0 = RKMerson(**kw).integrate(_jump_rhs, 0.0, [1.0], 0.6, dt_out=0.1)
+    assert res0.status == "step size underflow"
