@@ -712,7 +712,9 @@ class FastPath:
         if exact:
             # a held shape is where the next motion starts: its exact basis is the first knot
             self._aero = self._build(q_mid)
-            self._set_knots([(q_mid.copy(), self._aero)])
+            k = self._knots
+            if not (len(k) == 1 and np.array_equal(k[0][0], q_mid)):
+                self._set_knots([(q_mid.copy(), self._aero)])
             return self._aero
         self.cover(q_mid, direction)
         self._aero = self._interpolated(self._on_segment(q_mid))
