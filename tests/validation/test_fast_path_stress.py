@@ -298,15 +298,10 @@ def _steps(ac, tr, table, dt_out):
 
 def test_step_sequence_matches_run_and_is_deterministic(ac, tr, rl):
     """An RL env calls sim.step from sim.final_state once per control step (0.05 s).
-    The same sequence on a fresh Simulator gives the same bits; it agrees with one
-    sim.run of the same commands closely but not bit for bit. Measured after 3 s
-    (60 steps), max over components: vs run(record=False) R_e 7.2e-8 m, quat 1.6e-9,
-    omega 4.2e-10 rad/s (each step's t_end - t0 rounds differently: 6 distinct
-    interval lengths, 0.04999999999999982 ... 0.050000000000000044 s, and a rounding
-    change can move a mid-step shape across the segment's 1e-4 rad tube); vs
-    run(record=True) R_e 1.2e-6 m, quat 1.6e-8, omega 6.3e-9 rad/s (the first
-    output's diagnostics build an exact knot at the initial shape, which moves all
-    later knots: recording changes the trajectory)."""
+    The same sequence on a fresh Simulator gives the same bits, and so does one sim.run
+    of the same held commands, recorded or not. (At commit de18a41 they differed by up
+    to 1.2e-6 m after 3 s: each step's t_end - t0 rounded differently, and recording
+    the first output laid an exact knot that moved all later ones.)"""
     dt_out = 0.05
     table = rl["table"]
     s1, st1 = _steps(ac, tr, table, dt_out)
@@ -320,16 +315,8 @@ def test_step_sequence_matches_run_and_is_deterministic(ac, tr, rl):
            record=False)  # fmt: skip
     y_norec = sr.final_state.vector()
     y_rec = rl["fast"][dt_out][0].final_state.vector()  # the fixture's sim.run (record=True)
-    groups = {"R_e": slice(0, 3), "quat": slice(3, 7), "V_b": slice(7, 10),
-              "omega": slice(10, 13), "q": slice(13, 17), "p": slice(17, 21)}  # fmt: skip
-    bounds_norec = {"R_e": 3e-7, "quat": 6e-9, "V_b": 2e-9, "omega": 2e-9, "q": 1e-13, "p": 1e-12}
-    bounds_rec = {"R_e": 5e-6, "quat": 7e-8, "V_b": 1.5e-7, "omega": 3e-8, "q": 1e-13, "p": 1e-12}
-    for ref, bounds, label in ((y_norec, bounds_norec, "run(record=False)"),
-                               (y_rec, bounds_rec, "run(record=True)")):  # fmt: skip
-        d = {k: float(np.abs(y1[sl] - ref[sl]).max()) for k, sl in groups.items()}
-        print(f"\nsteps vs {label}: {d}")
-        for k, v in d.items():
-            assert v <= bounds[k], (label, k, v)
+    assert np.array_equal(y1, y_norec)
+    assert np.array_equal(y1, y_rec)
 
 
 def test_same_call_same_bits_on_fresh_and_used_simulator(ac, tr):
