@@ -146,6 +146,10 @@ class State:
         return dcm_to_euler(quat_to_dcm(self.quat_eb))
 
     def validate(self, aircraft) -> None:
+        """Raise ValueError naming the first bad field (shape, finiteness, unit
+        quaternion, morph limits)."""
+        if self._valid_quick(aircraft):
+            return
         n = aircraft.n_morph
         shapes = {"R_e": 3, "quat_eb": 4, "V_b": 3, "omega_b": 3, "q": n, "p": n, "q_cmd": n}
         for k, size in shapes.items():
@@ -162,6 +166,29 @@ class State:
         if abs(nq - 1.0) > 1e-6:
             raise ValueError(f"state.quat_eb: must be a unit quaternion, |q| = {nq}")
         aircraft.morph_vector(np.asarray(self.q, float), name="state.q")
+
+    def _valid_quick(self, aircraft) -> bool:
+        """All of validate's checks at once (this runs at every sim.step); False sends
+        validate through them one by one for the error message."""
+        n = aircraft.n_morph
+        fields = (self.R_e, self.quat_eb, self.V_b, self.omega_b, self.q, self.p, self.q_cmd)
+        for x, size in zip(fields, (3, 4, 3, 3, n, n, n), strict=True):
+            if not isinstance(x, np.ndarray) or x.shape != (size,) or x.dtype != np.float64:
+                return False
+        for x in (self.t, self.thrust, self.throttle):
+            if not (isinstance(x, float | int) and math.isfinite(x)):
+                return False
+        v = np.concatenate(fields)
+        if not np.isfinite(v).all():
+            return False
+        qt = self.quat_eb
+        nq = math.sqrt(qt[0] * qt[0] + qt[1] * qt[1] + qt[2] * qt[2] + qt[3] * qt[3])
+        if abs(nq - 1.0) > 1e-6:
+            return False
+        q = self.q
+        return bool(
+            np.all(q >= aircraft.q_lower - 1e-12) and np.all(q <= aircraft.q_upper + 1e-12)
+        )
 
 
 _HIST_VEC = (
@@ -522,6 +549,26 @@ class Simulator:
         record: bool = True,
     ) -> History:
         """Integrate from ``state`` for ``t_end`` seconds (relative); outputs every ``dt_out``."""
+        res, outs, wall, n_evals, vlm_builds = self._integrate(
+            state, commands, t_end, dt_out, record
+        )
+        hist = self._history(outs)
+        acc = np.asarray(res.steps_accepted, bool)
+        hist.step_t = np.asarray(res.steps_t)[acc]
+        hist.dt = np.asarray(res.steps_h)[acc]
+        hist.step_err = np.asarray(res.steps_err)[acc]
+        hist.rejected = int(res.n_rejected)
+        hist.n_steps = int(res.n_accepted)
+        hist.n_evals = n_evals
+        hist.vlm_builds = vlm_builds
+        hist.status = "ok" if res.status == "ok" else res.status
+        hist.reason = "" if res.status == "ok" else res.status
+        hist.wall_s = wall
+        return hist
+
+    def _integrate(self, state, commands, t_end, dt_out, record):
+        """The run itself: (IntegrationResult, outputs, wall s, RHS evaluations, lattice
+        builds); sets ``last_result`` and ``final_state``."""
         import time
 
         for nm, v in (("t_end", t_end), ("dt_out", dt_out)):
@@ -590,23 +637,12 @@ class Simulator:
             for t, y in zip(res.t_out, res.y_out, strict=True):
                 record_output(t, y)
         wall = time.perf_counter() - t0
-        hist = self._history(outs)
-        acc = np.asarray(res.steps_accepted, bool)
-        hist.step_t = np.asarray(res.steps_t)[acc]
-        hist.dt = np.asarray(res.steps_h)[acc]
-        hist.step_err = np.asarray(res.steps_err)[acc]
-        hist.rejected = int(res.n_rejected)
-        hist.n_steps = int(res.n_accepted)
-        hist.n_evals = eom.n_evals - n0
-        hist.vlm_builds = (self.vlm.n_matrix_builds - b0) if self.vlm is not None else 0
-        hist.status = "ok" if res.status == "ok" else res.status
-        hist.reason = "" if res.status == "ok" else res.status
-        hist.wall_s = wall
         self.last_result = res
         self.final_state = self._state_from(
             res.t_final, res.y_final, state, cmd_fn, base_q, base_thr
         )
-        return hist
+        builds = (self.vlm.n_matrix_builds - b0) if self.vlm is not None else 0
+        return res, outs, wall, eom.n_evals - n0, builds
 
     def _state_from(self, t, y, like: State, cmd_fn, base_q, base_thr) -> State:
         L = self.layout
@@ -748,8 +784,11 @@ class Simulator:
         return _fixed_step_result(ts, ys, n_steps, status, t, y)
 
     def step(self, state: State, commands=None, dt: float = 0.01) -> State:
-        """Advance one control step of ``dt`` seconds; returns the new state."""
-        self.run(state, commands, t_end=dt, dt_out=dt, record=False)
+        """Advance one control step of ``dt`` seconds; returns the new state.
+
+        ``self.last_result.status`` tells whether the step ended early (envelope,
+        divergence); no History is built."""
+        self._integrate(state, commands, dt, dt, False)
         return self.final_state
 
     def _history(self, outs) -> History:
