@@ -9,10 +9,14 @@
 2. Fixed-step RK4 at mesh="coarse" (the compiled path, dt 10 ms by default,
    --rk4-dt to change it) on 30 s of the same manoeuvre, outputs every 50 ms:
    simulated seconds per wall second, and the lattice bases built (knots).
+3. ``sim.step`` (the RL env's call) at a 20 ms control step on the compiled path:
+   microseconds per call with the shape held and with both gulls following a
+   slow sine (the wings always moving).
 
 Single-threaded (BLAS and numba threads pinned to 1). JSON keys:
 paper_turn_wall_s, paper_turn_steps, paper_turn_rejected, paper_turn_evals,
-paper_turn_vlm_builds, rk4_coarse_realtime_factor, rk4_coarse_basis_builds, ...
+paper_turn_vlm_builds, rk4_coarse_realtime_factor, rk4_coarse_basis_builds,
+step_held_us, step_moving_us, ...
 """
 
 from __future__ import annotations
@@ -42,6 +46,25 @@ def asymmetric_run(sim, ac, t_end, dt_out, t_morph=15.0):
     t0 = time.perf_counter()
     h = sim.run(tr.state, commands, t_end=t_end, dt_out=dt_out)
     return h, time.perf_counter() - t0
+
+
+def step_costs(ac, n=500):
+    """(us per sim.step held, us per sim.step with both gulls moving), best of 3."""
+    import math
+
+    sim = Simulator(ac, integrator="rk4", dt=0.01, mesh="coarse")
+    tr = trim(ac, 90.0, sim=sim)
+    g0 = tr.commands["gull_left"]
+    best = [math.inf, math.inf]
+    for _ in range(3):
+        for i, moving in enumerate((False, True)):
+            s = tr.state
+            t0 = time.perf_counter()
+            for k in range(n):
+                d = 0.05 * math.sin(k / 20.0) if moving else 0.0
+                s = sim.step(s, {"gull_left": g0 + d, "gull_right": g0 - d}, 0.02)
+            best[i] = min(best[i], (time.perf_counter() - t0) / n * 1e6)
+    return best[0], best[1]
 
 
 def main(argv=None) -> int:
@@ -102,6 +125,12 @@ def main(argv=None) -> int:
     print(
         f"  wall {wall4 * 1e3:.1f} ms   real-time factor {30.0 / wall4:.0f}x   "
         f"lattice bases built {sim4.fast.n_basis_builds}"
+    )
+    held_us, moving_us = step_costs(ac)
+    out.update(step_held_us=held_us, step_moving_us=moving_us)
+    print(
+        f"sim.step(dt=0.02), mesh=coarse: {held_us:.0f} us per call held, "
+        f"{moving_us:.0f} us moving ({0.02e6 / moving_us:.0f}x real time)"
     )
     if a.json:
         os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
