@@ -155,6 +155,65 @@ def test_held_trim_stays_put(ac, sim, tr90):
     assert np.abs(h.omega_b).max() <= 1e-6
 
 
+@pytest.fixture(scope="module")
+def turns(ac, sim):
+    """Steady coordinated turns at +-6 deg/s, 90 m/s, 30 deg gull, alpha free."""
+    return {r: trim(ac, 90.0, free="alpha", gull_deg=30.0, turn_rate_deg_s=r, sim=sim)
+            for r in (6.0, -6.0)}  # fmt: skip
+
+
+def test_steady_turn_trim(turns):
+    """The turn trim solves all six equations (residual 1e-8 relative; measured 2.8e-15),
+    mirrors exactly between left and right turns, and its bank obeys the closed form of
+    a coordinated level turn, tan(phi) = V Omega / g (to 1%; measured 0.12%: the exact
+    relation has the small alpha and the thrust's lift component in it). Measured at
+    6 deg/s: bank 43.83 deg, alpha 1.09 deg, d_gull 0.22 deg, d_ruddervon 0.087 deg."""
+    right, left = turns[6.0], turns[-6.0]
+    for tr in (right, left):
+        assert tr.relative_residual < 1e-8
+        assert tr.turn_rate_deg_s in (6.0, -6.0)
+    for k in ("alpha_deg", "ruddervon_deg", "throttle"):
+        assert right.unknowns[k] == pytest.approx(left.unknowns[k], abs=1e-9)
+    for k in ("bank_deg", "d_gull_deg", "d_ruddervon_deg"):
+        assert right.unknowns[k] == pytest.approx(-left.unknowns[k], abs=1e-9)
+    phi = math.radians(right.unknowns["bank_deg"])
+    assert math.tan(phi) == pytest.approx(90.0 * math.radians(6.0) / G0, rel=1e-2)
+    assert right.unknowns["bank_deg"] > 0.0  # a right turn banks right
+    assert abs(right.unknowns["d_gull_deg"]) > 0.0  # the roll trim needs an asymmetric gull
+
+
+def test_held_turn_trim_keeps_turning(sim, turns):
+    """The nonlinear simulator from the turn trim with its commands held (RK-Merson,
+    rtol 1e-8, 10 s): bank, pitch and body rates constant, heading advancing at exactly
+    6 deg/s, altitude constant. Measured: bank drift 2.3e-10 deg, pitch 5.7e-11 deg,
+    body rates 7e-13 rad/s, heading change 60.000000 deg, altitude 9.7e-11 m."""
+    tr = turns[6.0]
+    h = sim.run(tr.state, tr.commands, t_end=10.0, dt_out=0.1)
+    assert h.status == "ok", h.reason
+    e = np.degrees(h.euler)
+    heading = np.degrees(np.unwrap(h.euler[:, 2]))
+    print(
+        f"\nturn 10 s: bank {e[0, 0]:.4f} -> {e[-1, 0]:.4f} deg, heading change "
+        f"{heading[-1] - heading[0]:.6f} deg, altitude change {h.R_e[-1, 2]:.1e} m"
+    )
+    assert np.abs(e[:, 0] - tr.unknowns["bank_deg"]).max() < 1e-5
+    assert np.abs(e[:, 1] - tr.pitch_deg).max() < 1e-5
+    assert heading[-1] - heading[0] == pytest.approx(60.0, abs=1e-4)
+    assert np.abs(h.R_e[:, 2]).max() < 1e-4
+    assert np.abs(h.omega_b - h.omega_b[0]).max() < 1e-7
+
+
+def test_turn_trim_bad_input_and_no_trim(ac, sim):
+    with pytest.raises(ValueError, match="turn_rate_deg_s"):
+        trim(ac, 90.0, turn_rate_deg_s=45.0, sim=sim)
+    with pytest.raises(ValueError, match="turn_rate_deg_s"):
+        trim(ac, 90.0, turn_rate_deg_s=float("nan"), sim=sim)
+    # at a fixed 0 deg pitch the gull alone must give the 1/cos(bank) load factor; even the
+    # flat wing cannot at 10 deg/s (bank 58 deg): no trim, and the message says so
+    with pytest.raises(ValueError, match="no trim at 90"):
+        trim(ac, 90.0, turn_rate_deg_s=10.0, sim=sim)
+
+
 def test_linearize_modes(ac, lin):
     """linearize at the 90 m/s trim: A, B finite, the rigid-body eigenvalues finite,
     the classic modes identified (short_period, dutch_roll, and here phugoid, roll,
