@@ -222,8 +222,11 @@ class History:
     Vectors are (K, 3) in body axes unless ``_e``; q, p, pdot, q_cmd: (K, n);
     J, Jdot: (K, 3, 3); alpha, beta (rad), airspeed (m/s): (K,). Step record
     (paper Fig. 14): ``step_t``, ``dt`` (accepted step sizes), ``step_err``,
-    ``rejected`` (count) and ``n_steps``. ``status``/``reason`` say how the
-    run ended ("ok", or why it stopped).
+    ``rejected`` (count) and ``n_steps``; ``n_forced``: RK-Merson steps accepted
+    at the smallest step size although they failed the tolerance (a command jump
+    at an output time makes the step landing there fail at every size; the error
+    of one such step is O(1e-9 s x the jump in the derivatives)). ``status``/
+    ``reason`` say how the run ended ("ok", or why it stopped).
     """
 
     morph_names: tuple
@@ -244,6 +247,7 @@ class History:
     step_err: np.ndarray = field(default_factory=lambda: np.zeros(0))
     rejected: int = 0
     n_steps: int = 0
+    n_forced: int = 0
     n_evals: int = 0
     vlm_builds: int = 0
     status: str = "ok"
@@ -264,7 +268,12 @@ class History:
         arrays.update(self.vec)
         meta = np.array([self.status, self.reason, ",".join(self.morph_names)])
         np.savez_compressed(
-            path, meta=meta, rejected=self.rejected, n_steps=self.n_steps, **arrays
+            path,
+            meta=meta,
+            rejected=self.rejected,
+            n_steps=self.n_steps,
+            n_forced=self.n_forced,
+            **arrays,
         )
         return path
 
@@ -559,6 +568,7 @@ class Simulator:
         hist.step_err = np.asarray(res.steps_err)[acc]
         hist.rejected = int(res.n_rejected)
         hist.n_steps = int(res.n_accepted)
+        hist.n_forced = int(getattr(res, "n_forced", 0))
         hist.n_evals = n_evals
         hist.vlm_builds = vlm_builds
         hist.status = "ok" if res.status == "ok" else res.status
@@ -619,7 +629,8 @@ class Simulator:
         elif self.fast is not None:
             # the knot segment of the lattice bases depends on the path that built it:
             # kept only when this run continues the last one (sim.step after sim.step),
-            # so that the same call gives the same bits on a fresh or a used Simulator
+            # so that the same calls give the same bits on a fresh or a used Simulator
+            # (a fresh one started mid-chain differs by the interpolation error)
             prev = self.final_state
             if not (prev is not None and prev.t == state.t and np.array_equal(prev.vector(), y0)):
                 self.fast.reset_segment()
@@ -758,15 +769,7 @@ class Simulator:
                     break
                 k += done
                 continue
-            r = 1  # intervals ahead with these same commands: how far new knots can serve
-            while (
-                r < 8
-                and k + r < n_out
-                and cmds[k + r][1] == thr
-                and np.array_equal(cmds[k + r][0], q_c)
-            ):
-                r += 1
-            y_new, done, code = fast.advance(y, q_c, thr, h, n_sub, horizon=r * n_sub)
+            y_new, done, code = fast.advance(y, q_c, thr, h, n_sub)
             n_steps += done
             y = y_new
             t = t0 + (k + 1) * T / n_out if done == n_sub else t0 + k * T / n_out + done * h

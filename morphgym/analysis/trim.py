@@ -73,6 +73,17 @@ class TrimResult:
         )
 
 
+class _NoPath(Exception):
+    """The climb angle cannot be flown at this bank and pitch (|sin gamma| > reach)."""
+
+
+def _path_ratio(gam, A, B):
+    r = math.sin(gam) / math.hypot(A, B)
+    if abs(r) > 1.0:
+        raise _NoPath
+    return r
+
+
 def _idx(ac, name):
     if name not in ac.morph_names:
         raise ValueError(f"trim: the aircraft has no morph variable {name!r}")
@@ -135,6 +146,13 @@ def trim(
     if sim is None:
         sim = Simulator(ac, mesh=mesh, wake=wake, rho=rho)
     eom = sim.eom
+    if np.any(np.asarray(sim.config.wind_e, float) != 0.0):
+        # V_b is over ground: in wind the airspeed would not be the one asked for, and
+        # a turn in a steady wind is not steady
+        raise ValueError(
+            f"trim: the simulator has wind_e={tuple(sim.config.wind_e)} m/s; trim is for "
+            "still air (wind_e = (0, 0, 0))"
+        )
     iL, iR = _idx(ac, "gull_left"), _idx(ac, "gull_right")
     jL, jR = _idx(ac, "ruddervon_left"), _idx(ac, "ruddervon_right")
     tmax = ac.propulsion.thrust_max
@@ -150,7 +168,7 @@ def trim(
             theta = math.radians(pitch_deg)
             if turning:  # level-path condition: cos a sin th - sin a cos phi cos th = sin gam
                 A, B = math.sin(theta), math.cos(phi) * math.cos(theta)
-                alpha = math.atan2(A, B) - math.asin(math.sin(gam) / math.hypot(A, B))
+                alpha = math.atan2(A, B) - math.asin(_path_ratio(gam, A, B))
             else:
                 alpha = theta - gam
         else:
@@ -159,7 +177,7 @@ def trim(
             alpha = a
             if turning:
                 A, B = math.cos(alpha), math.sin(alpha) * math.cos(phi)
-                theta = math.atan2(B, A) + math.asin(math.sin(gam) / math.hypot(A, B))
+                theta = math.atan2(B, A) + math.asin(_path_ratio(gam, A, B))
             else:
                 theta = alpha + gam
         q = ac.q_reference.copy()
@@ -175,7 +193,10 @@ def trim(
         return st, alpha, theta
 
     def resid(x):
-        st, _, _ = build(x)
+        try:
+            st, _, _ = build(x)
+        except _NoPath:  # this iterate's bank and pitch cannot fly the climb angle
+            return np.full(6 if turning else 3, 1e3)
         ydot = eom.evaluate(0.0, st.vector(), st.q_cmd, st.throttle)
         L = eom.layout
         lon = np.concatenate((ydot[L.V][[0, 2]] / 9.80665, [ydot[L.w][1] * c_ref / 9.80665]))
@@ -197,7 +218,14 @@ def trim(
     try:
         sol = root(resid, x0, method="hybr", options={"xtol": 1e-12})
         x = sol.x
-        st, alpha, theta = build(x)
+        try:
+            st, alpha, theta = build(x)
+        except _NoPath:
+            raise ValueError(
+                f"no trim at {airspeed} m/s (free={free!r}): no attitude flies a "
+                f"{gamma_deg} deg climb in a {turn_rate_deg_s} deg/s turn at this bank and "
+                f"pitch; try free='alpha' or a smaller climb angle"
+            ) from None
         ydot = eom.evaluate(0.0, st.vector(), st.q_cmd, st.throttle)
     finally:
         eom.cfg.geom_tol = geom_tol

@@ -569,6 +569,10 @@ def _diag_dicts(P, V, D, JJ, CC) -> list[dict]:
     ]
 
 
+MIN_SEGMENT = 0.005  # rad: shorter segments are not worth their three bases
+LOOKAHEAD = 16  # steps of predicted mid-step shapes that judge a new segment
+
+
 class FastPath:
     """Owns the flat arrays of the compiled path for one Simulator.
 
@@ -702,7 +706,7 @@ class FastPath:
         """
         if self._on_segment(q_mid) is not None:
             return
-        if not self._new_segment(q_mid, direction, ahead):
+        if not self._new_segment(q_mid, direction, ahead) or self._on_segment(q_mid) is None:
             self._set_knots([(q_mid.copy(), self._build(q_mid))])
 
     def aero_for(self, q_mid, exact: bool = False, direction=None):
@@ -747,27 +751,34 @@ class FastPath:
         that covers q (two new bases), else from q (three); False when neither would
         serve as many of the coming steps (ahead) as it costs, or there is no room."""
         u = None if direction is None else np.asarray(direction, float)
-        if u is None or not np.any(u):
+        if u is None or not np.all(np.isfinite(u)) or not np.any(u):
             return False
         u = u / np.max(np.abs(u))
+        if not np.all(np.isfinite(u)):
+            return False
         # a segment must serve as many steps as the bases it costs (unknown future: lay it)
         need_cont, need_fresh = (2, 3) if ahead is not None else (1, 1)
         ahead = q[None, :] if ahead is None else ahead
         if self._knots:
             qk, bk = self._knots[-1]
             t = self._reach(qk, u)
-            if t > 0.0 and self._covered(qk, u, t, ahead[:1]) == 1:
+            if t >= MIN_SEGMENT and self._covered(qk, u, t, ahead[:1]) == 1:
                 if self._covered(qk, u, t, ahead) >= need_cont:
-                    knots = self._ahead(qk, bk, u, t)
-                    if knots is not None:
-                        self._set_knots(knots)
-                        return True
+                    return self._lay(qk, bk, u, t, ahead, need_cont)
                 return False
         t = self._reach(q, u)
-        if t <= 0.0 or self._covered(q, u, t, ahead) < need_fresh:
+        if t < MIN_SEGMENT or self._covered(q, u, t, ahead) < need_fresh:
             return False
-        knots = self._ahead(q.copy(), self._build(q), u, t)
+        return self._lay(q.copy(), self._build(q), u, t, ahead, need_fresh)
+
+    def _lay(self, k, bk, u, t, ahead, need) -> bool:
+        """Set the segment from k over k + [0, t] u if, after :meth:`_ahead` has halved
+        it where it must, it still covers ``need`` of the coming shapes."""
+        knots = self._ahead(k, bk, u, t)
         if knots is None:
+            return False
+        t_final = float(np.max(np.abs(knots[-1][0] - k)))
+        if self._covered(k, u, t_final, ahead) < need:
             return False
         self._set_knots(knots)
         return True
@@ -775,7 +786,7 @@ class FastPath:
     def _ahead(self, k, bk, u, t):
         """The three knots from k (basis bk) over k + [0, t] u, the segment halved while
         the middle basis is farther than ``curv_tol`` (relative) from the mean of the
-        ends' (a lattice feature narrower than the segment); None below 0.005 rad."""
+        ends' (a lattice feature narrower than the segment); None below MIN_SEGMENT."""
         end_q = k + t * u
         end = self._build(end_q)
         while True:
@@ -788,7 +799,7 @@ class FastPath:
             if dev <= self.curv_tol:
                 return [(k, bk), (mid_q, mid), (end_q, end)]
             t *= 0.5
-            if t < 0.005:
+            if t < MIN_SEGMENT:
                 return None
             end_q, end = mid_q, mid
 
@@ -839,16 +850,16 @@ class FastPath:
         )
         return _diag_dicts(P, V, D, JJ, CC)
 
-    def advance(self, y, qc, thr, h, n_steps, horizon=None):
+    def advance(self, y, qc, thr, h, n_steps):
         """Advance up to n_steps RK4 steps of size h (s) with commands qc (rad), thr.
 
-        horizon: steps from now for which the commands are known to stay qc (at least
-        n_steps; default n_steps): how far ahead new knots may be judged useful.
+        New knots are judged by the mid-step shapes of the next ``LOOKAHEAD`` steps
+        as if qc stayed (a function of the state and qc only, so that a chain of
+        sim.step calls places them as one sim.run does).
         Returns (y, steps done, code): code 0 all done, 3 a non-finite state (y the
         last finite one), 4 y left the envelope at the last step done.
         """
         n = self.n
-        horizon = n_steps if horizon is None else max(int(horizon), n_steps)
         k = 0
         while k < n_steps:
             if self.held(y, qc):
@@ -862,8 +873,8 @@ class FastPath:
             if self.aero_on:
                 q_mid, rate = mid_shape(y, qc, h, self.act)
                 if self._on_segment(q_mid) is None:
-                    m = min(horizon - k, 64)
-                    self.cover(q_mid, rate, predict_mid_shapes(y, qc, h, m, self.act))
+                    ahead = predict_mid_shapes(y, qc, h, LOOKAHEAD, self.act)
+                    self.cover(q_mid, rate, ahead)
                 seg = self._seg
             else:
                 a = self._aero

@@ -105,6 +105,8 @@ class IntegrationResult:
             ``"diverged"`` (non-finite right-hand side or state that
             shrinking the step did not cure) or ``"max steps exceeded"``.
         t_final, y_final: time and state of the last accepted step (finite).
+        n_forced: steps accepted at h_min although they failed the tolerance
+            (``RKMerson(accept_at_h_min=True)``; 0 otherwise).
     """
 
     t_out: np.ndarray
@@ -119,6 +121,7 @@ class IntegrationResult:
     status: str
     t_final: float
     y_final: np.ndarray
+    n_forced: int = 0
 
     @property
     def ok(self) -> bool:
@@ -414,7 +417,10 @@ class RKMerson:
         accept_at_h_min: accept a finite step that still fails the tolerance at
             ``h_min`` instead of ending with "step size underflow" (a command
             with a jump makes the right-hand side discontinuous; the error of
-            one such step is O(h_min * jump)). Counted in ``n_forced``.
+            one such step is O(h_min * jump)). Counted in ``n_forced`` (and in
+            the result's ``n_forced``); more than ``max_forced_row`` forced steps
+            in a row end the run with "step size underflow" all the same.
+        max_forced_row: see ``accept_at_h_min`` (default 2).
     """
 
     order = 4
@@ -433,8 +439,12 @@ class RKMerson:
         max_steps: int | None = None,
         raise_on_failure: bool = False,
         accept_at_h_min: bool = False,
+        max_forced_row: int = 2,
     ):
         self.accept_at_h_min = bool(accept_at_h_min)
+        if not (isinstance(max_forced_row, int) and max_forced_row >= 1):
+            raise ValueError(f"max_forced_row={max_forced_row!r}: must be an integer >= 1")
+        self.max_forced_row = max_forced_row
         self.n_forced = 0
         self.rtol = _finite_float("rtol", rtol, positive=True)
         atol_arr = np.array(atol, dtype=np.float64)
@@ -580,6 +590,8 @@ class RKMerson:
         last_rejected = False
         n_nonfinite = 0
         n_attempts = 0
+        n_forced_now = 0  # this run's forced steps, and how many in a row
+        n_forced_row = 0
         while True:
             if max_steps is not None and n_attempts >= max_steps:
                 status = STATUS_MAX_STEPS
@@ -618,17 +630,25 @@ class RKMerson:
             sh.append(h)
             se.append(err)
             accepted = err <= 1.0
+            forced = False
             if not accepted and finite and self.accept_at_h_min:
                 h_floor = max(8.0 * math.ulp(t), h_min)
                 # a landing step counts too: a command that jumps at an output time
-                # makes the step that lands there fail at every size
-                if h <= h_floor * (1.0 + 1e-12):
+                # makes the step that lands there fail at every size. A jump needs
+                # one forced step; forced steps in a row mean a problem too stiff or
+                # unstable for h_min, which must end in underflow, not pass as "ok"
+                if h <= h_floor * (1.0 + 1e-12) and n_forced_row < self.max_forced_row:
                     accepted = True
                     self.n_forced += 1
+                    n_forced_now += 1
+                    n_forced_row += 1
+                    forced = True
             sa.append(accepted)
 
             if accepted:
                 n_acc += 1
+                if not forced:
+                    n_forced_row = 0
                 if err == 0.0:
                     fac = grow
                 else:
@@ -695,7 +715,9 @@ class RKMerson:
                     status = STATUS_DIVERGED
                     break
 
-        return rec.result(status, t, y, n_acc, n_rej, nfev, self.raise_on_failure)
+        res = rec.result(status, t, y, n_acc, n_rej, nfev, self.raise_on_failure)
+        res.n_forced = n_forced_now
+        return res
 
 
 # ---------------------------------------------------------------------------

@@ -479,8 +479,20 @@ def test_merson_accepts_a_landing_step_at_h_min_across_a_command_jump():
     integ = RKMerson(accept_at_h_min=True, **kw)
     res = integ.integrate(_jump_rhs, 0.0, [1.0], 0.6, dt_out=0.1)
     assert res.status == "ok", res.status
-    assert integ.n_forced == 1
+    assert integ.n_forced == res.n_forced == 1
     err = np.abs(res.y_out[:, 0] - _jump_exact(res.t_out)).max()
     assert err < 1e-6, err  # measured 8.5e-8 (the jump drives y to ~500)
     res0 = RKMerson(**kw).integrate(_jump_rhs, 0.0, [1.0], 0.6, dt_out=0.1)
     assert res0.status == "step size underflow"
+
+
+def test_merson_forced_steps_in_a_row_still_end_in_underflow():
+    """y' = -5e9 (y - 1) is unstable for any explicit step near h_min = 1e-9 s: forcing
+    acceptance there would march to 1e90 and report "ok". More than max_forced_row (2)
+    forced steps in a row end the run in underflow instead."""
+    integ = RKMerson(rtol=1e-6, atol=1e-9, h_min=1e-9, accept_at_h_min=True)
+    res = integ.integrate(lambda t, y: -5e9 * (y - 1.0), 0.0, [0.0], 1e-7, dt_out=1e-8)
+    assert res.status == "step size underflow"
+    assert res.n_forced == 2
+    with pytest.raises(ValueError, match="max_forced_row"):
+        RKMerson(accept_at_h_min=True, max_forced_row=0)

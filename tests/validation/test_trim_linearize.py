@@ -212,6 +212,18 @@ def test_turn_trim_bad_input_and_no_trim(ac, sim):
     # flat wing cannot at 10 deg/s (bank 58 deg): no trim, and the message says so
     with pytest.raises(ValueError, match="no trim at 90"):
         trim(ac, 90.0, turn_rate_deg_s=10.0, sim=sim)
+    # a steep climbing turn at fixed pitch: iterates with no attitude for the climb angle
+    # must not end in "math domain error"
+    with pytest.raises(ValueError, match="no trim at 90"):
+        trim(ac, 90.0, turn_rate_deg_s=30.0, gamma_deg=25.0, sim=sim)
+
+
+def test_trim_refuses_wind(ac):
+    """V_b is over ground: a trim in wind would fly another airspeed (and a turn in wind
+    is not steady), so trim asks for still air, naming wind_e."""
+    windy = Simulator(ac, mesh="coarse", wind_e=(10.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="wind_e"):
+        trim(ac, 90.0, sim=windy)
 
 
 def test_linearize_modes(ac, lin):
