@@ -484,23 +484,6 @@ class Simulator:
             )
         return alpha, beta, V
 
-    def _first_stop(self, times, Y):
-        """Index and reason of the first row of Y outside the envelope (vectorised check)."""
-        L = self.layout
-        env = self.envelope
-        bad = ~np.all(np.isfinite(Y), axis=1)
-        bad |= np.linalg.norm(Y[:, L.w], axis=1) > env.omega_max
-        if self.config.aero:
-            a, b, V = self._flight_conditions(Y)
-            bad |= (V < env.airspeed_min) | (V > env.airspeed_max)
-            bad |= np.abs(np.degrees(a)) > env.alpha_max_deg
-            bad |= np.abs(np.degrees(b)) > env.beta_max_deg
-        hits = np.flatnonzero(bad)
-        if hits.size == 0:
-            return None, None
-        i = int(hits[0])
-        return i, self._stop_reason(times[i], Y[i])
-
     def _stop_reason(self, t, y) -> str | None:
         L = self.layout
         if not np.all(np.isfinite(y)):

@@ -50,7 +50,6 @@ def basis_loads(QF, QM, x, Jp, cA, Mp):
 def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
     """:func:`basis_loads` writing F_b, M_b (3,) in place (no allocation)."""
     K = x.shape[0]
-    n = K - 6
     # half of the symmetric form, over the non-zero inputs only (a held shape has no
     # morph rates)
     F0 = F1 = F2 = 0.0
@@ -81,15 +80,7 @@ def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
         M0 += xa * s0
         M1 += xa * s1
         M2 += xa * s2
-    moving = False
-    for i in range(n):
-        if x[6 + i] != 0.0:
-            moving = True
-            break
-    if moving:
-        P0, P1, P2, P3, P4, P5 = _parasite_moving(x, Mp, cA, Jp)
-    else:
-        P0, P1, P2, P3, P4, P5 = _parasite_held(x, Mp, cA)
+    P0, P1, P2, P3, P4, P5 = _parasite(x, Mp, cA, Jp)
     F[0] = 2.0 * F0 + P0
     F[1] = 2.0 * F1 + P1
     F[2] = 2.0 * F2 + P2
@@ -99,27 +90,10 @@ def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
 
 
 @njit(cache=True)
-def _parasite_held(x, Mp, cA):
-    """Parasite drag 0.5 rho cd0 A |v| v and its moment, v = -u_b + Mp x omega_b."""
-    P = cA.shape[0]
-    f = np.empty((3, P))
-    u0, u1, u2 = x[0], x[1], x[2]
-    w0, w1, w2 = x[3], x[4], x[5]
-    X, Y, Z = Mp[0], Mp[1], Mp[2]
-    for j in range(P):  # no reduction in this loop: it vectorises (sqrt included)
-        a = Y[j] * w2 - Z[j] * w1 - u0
-        b = Z[j] * w0 - X[j] * w2 - u1
-        c = X[j] * w1 - Y[j] * w0 - u2
-        s = cA[j] * np.sqrt(a * a + b * b + c * c)
-        f[0, j] = s * a
-        f[1, j] = s * b
-        f[2, j] = s * c
-    return _parasite_sum(Mp, f)
-
-
-@njit(cache=True)
-def _parasite_moving(x, Mp, cA, Jp):
-    """As :func:`_parasite_held` with the morphing velocity: v += Jp p."""
+def _parasite(x, Mp, cA, Jp):
+    """Parasite drag 0.5 rho cd0 A |v| v and its moment about O at the panels Mp (3, P),
+    v = -u_b + Mp x omega_b + Jp p (the Jp pass only for morph rates that are not 0).
+    Loops over panels without reductions, so that they vectorise (sqrt included)."""
     P = cA.shape[0]
     n = Jp.shape[1]
     f = np.empty((3, P))

@@ -139,6 +139,26 @@ def quat_dcm_kernel(qt):
 
 
 @njit(cache=True)
+def _kinematic_terms(Jdot, d, dd, V, w):
+    """The cross products the EOM and its diagnostics share, as scalars:
+    w x V (3), w x (w x d) (3), w x dd (3), Jdot w (3)."""
+    d0, d1, d2 = d[0], d[1], d[2]
+    w0, w1, w2 = w[0], w[1], w[2]
+    V0, V1, V2 = V[0], V[1], V[2]
+    wd0 = w1 * d2 - w2 * d1
+    wd1 = w2 * d0 - w0 * d2
+    wd2 = w0 * d1 - w1 * d0
+    return (
+        w1 * V2 - w2 * V1, w2 * V0 - w0 * V2, w0 * V1 - w1 * V0,
+        w1 * wd2 - w2 * wd1, w2 * wd0 - w0 * wd2, w0 * wd1 - w1 * wd0,
+        w1 * dd[2] - w2 * dd[1], w2 * dd[0] - w0 * dd[2], w0 * dd[1] - w1 * dd[0],
+        Jdot[0, 0] * w0 + Jdot[0, 1] * w1 + Jdot[0, 2] * w2,
+        Jdot[1, 0] * w0 + Jdot[1, 1] * w1 + Jdot[1, 2] * w2,
+        Jdot[2, 0] * w0 + Jdot[2, 1] * w1 + Jdot[2, 2] * w2,
+    )  # fmt: skip
+
+
+@njit(cache=True)
 def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
     """Solve the coupled 6x6 system of DESIGN.md section 5 (see module docstring).
 
@@ -148,21 +168,10 @@ def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
     """
     d0, d1, d2 = d[0], d[1], d[2]
     w0, w1, w2 = w[0], w[1], w[2]
-    V0, V1, V2 = V[0], V[1], V[2]
-    # w x V
-    c0 = w1 * V2 - w2 * V1
-    c1 = w2 * V0 - w0 * V2
-    c2 = w0 * V1 - w1 * V0
+    c0, c1, c2, wwd0, wwd1, wwd2, wdd0, wdd1, wdd2, Jd0, Jd1, Jd2 = _kinematic_terms(
+        Jdot, d, dd, V, w
+    )
     # translational right-hand side: F + m g - m w x V - m (ddd + 2 w x dd + w x (w x d))
-    wd0 = w1 * d2 - w2 * d1
-    wd1 = w2 * d0 - w0 * d2
-    wd2 = w0 * d1 - w1 * d0
-    wwd0 = w1 * wd2 - w2 * wd1
-    wwd1 = w2 * wd0 - w0 * wd2
-    wwd2 = w0 * wd1 - w1 * wd0
-    wdd0 = w1 * dd[2] - w2 * dd[1]
-    wdd1 = w2 * dd[0] - w0 * dd[2]
-    wdd2 = w0 * dd[1] - w1 * dd[0]
     g0, g1, g2 = m * g_b[0], m * g_b[1], m * g_b[2]
     rt0 = F_ext[0] + g0 - m * c0 - m * (ddd[0] + 2.0 * wdd0 + wwd0)
     rt1 = F_ext[1] + g1 - m * c1 - m * (ddd[1] + 2.0 * wdd1 + wwd1)
@@ -171,9 +180,6 @@ def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
     Jw0 = J[0, 0] * w0 + J[0, 1] * w1 + J[0, 2] * w2
     Jw1 = J[1, 0] * w0 + J[1, 1] * w1 + J[1, 2] * w2
     Jw2 = J[2, 0] * w0 + J[2, 1] * w1 + J[2, 2] * w2
-    Jd0 = Jdot[0, 0] * w0 + Jdot[0, 1] * w1 + Jdot[0, 2] * w2
-    Jd1 = Jdot[1, 0] * w0 + Jdot[1, 1] * w1 + Jdot[1, 2] * w2
-    Jd2 = Jdot[2, 0] * w0 + Jdot[2, 1] * w1 + Jdot[2, 2] * w2
     h0, h1, h2 = h[0], h[1], h[2]
     rr0 = (tau_ext[0] + (d1 * g2 - d2 * g1) - (w1 * Jw2 - w2 * Jw1) - Jd0 - hdot[0]
            - (w1 * h2 - w2 * h1) - m * (d1 * c2 - d2 * c1))  # fmt: skip
@@ -222,22 +228,9 @@ def eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot):
     (8, 3) rows M1..M4, F1..F4 (N m, N), body axes."""
     d0, d1, d2 = d[0], d[1], d[2]
     w0, w1, w2 = w[0], w[1], w[2]
-    V0, V1, V2 = V[0], V[1], V[2]
-    c0 = w1 * V2 - w2 * V1
-    c1 = w2 * V0 - w0 * V2
-    c2 = w0 * V1 - w1 * V0
-    wd0 = w1 * d2 - w2 * d1
-    wd1 = w2 * d0 - w0 * d2
-    wd2 = w0 * d1 - w1 * d0
-    wwd0 = w1 * wd2 - w2 * wd1
-    wwd1 = w2 * wd0 - w0 * wd2
-    wwd2 = w0 * wd1 - w1 * wd0
-    wdd0 = w1 * dd[2] - w2 * dd[1]
-    wdd1 = w2 * dd[0] - w0 * dd[2]
-    wdd2 = w0 * dd[1] - w1 * dd[0]
-    Jd0 = Jdot[0, 0] * w0 + Jdot[0, 1] * w1 + Jdot[0, 2] * w2
-    Jd1 = Jdot[1, 0] * w0 + Jdot[1, 1] * w1 + Jdot[1, 2] * w2
-    Jd2 = Jdot[2, 0] * w0 + Jdot[2, 1] * w1 + Jdot[2, 2] * w2
+    c0, c1, c2, wwd0, wwd1, wwd2, wdd0, wdd1, wdd2, Jd0, Jd1, Jd2 = _kinematic_terms(
+        Jdot, d, dd, V, w
+    )
     h0, h1, h2 = h[0], h[1], h[2]
     e0, e1, e2 = wdot[0], wdot[1], wdot[2]
     diag = np.empty((8, 3))

@@ -179,15 +179,6 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
 
 
 @njit(cache=True)
-def fast_rhs(y, qc, thr, act, thrust, mass, aero, env, cache):
-    """ydot of the morphing EOM with the frozen-shape aero basis (see :func:`rhs_into`)."""
-    ws = workspace(qc.shape[0], mass[4].shape[0])
-    ydot = np.empty_like(y)
-    rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot)
-    return ydot
-
-
-@njit(cache=True)
 def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
     """:func:`rhs_into` and its diagnostics.
 
@@ -259,16 +250,6 @@ def _finite(y):
 
 
 @njit(cache=True)
-def rk4_step(y, qc, thr, h, act, thrust, mass, aero, env, cache):
-    """One classic RK4 step followed by :func:`post_step`; returns the new state."""
-    ws = workspace(qc.shape[0], mass[4].shape[0])
-    ks = np.empty((5, y.shape[0]))
-    y_new = np.empty_like(y)
-    _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
-    return y_new
-
-
-@njit(cache=True)
 def outside(y, envl, wind_e):
     """True when state y is outside the validity envelope (as Simulator._stop_reason).
 
@@ -295,24 +276,14 @@ def outside(y, envl, wind_e):
 
 
 @njit(cache=True)
-def rk4_run(y, qc, thr, h, n_steps, act, thrust, mass, aero, env, cache, envl):
-    """``n_steps`` RK4 steps with a held aero basis, the envelope checked after each.
-
-    Returns (y, steps done, code): code 0 all done; 3 a non-finite state (y is the
-    last finite one); 4 y left the envelope at the last step done.
-    """
-    ws = workspace(qc.shape[0], mass[4].shape[0])
-    ks = np.empty((5, y.shape[0]))
-    y = y.copy()
-    y_new = np.empty_like(y)
-    for k in range(n_steps):
-        _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
-        if not _finite(y_new):
-            return y, k, 3
-        y[:] = y_new
-        if outside(y, envl, env[1]):
-            return y, k + 1, 4
-    return y, n_steps, 0
+def _checked_step(y, qc, thr, h, act, thrust, mass, aero, env, cache, envl, ws, ks, y_new):
+    """One RK4 step of y in place, then the checks every step gets: 0 ok; 3 a
+    non-finite state (y left as it was); 4 y left the envelope (see :func:`outside`)."""
+    _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
+    if not _finite(y_new):
+        return 3
+    y[:] = y_new
+    return 4 if outside(y, envl, env[1]) else 0
 
 
 @njit(cache=True)
@@ -331,11 +302,11 @@ def rk4_run_record(y, qc, thr, h, n_sub, n_out, act, thrust, mass, aero, env, ca
     y_new = np.empty_like(y)
     for k in range(n_out):
         for j in range(n_sub):
-            _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
-            if not _finite(y_new):
+            c = _checked_step(y, qc, thr, h, act, thrust, mass, aero, env, cache, envl, ws, ks,
+                              y_new)  # fmt: skip
+            if c == 3:
                 return Y, k, 1, y, j
-            y[:] = y_new
-            if outside(y, envl, env[1]):
+            if c == 4:
                 return Y, k, 2, y, j + 1
         Y[k] = y
     return Y, n_out, 0, y, n_sub
@@ -350,11 +321,19 @@ def mid_shape(y, qc, h, act):
     p = y[13 + n : 13 + 2 * n]
     pdot = _pdot(q, p, qc, act[0], act[1], act[2], act[3], act[4])
     q_mid = np.empty(n)
+    _mid_into(q, p, pdot, h, act[2], act[3], q_mid)
     rate = np.empty(n)
     for i in range(n):
-        q_mid[i] = min(max(q[i] + 0.5 * h * p[i] + 0.125 * h * h * pdot[i], act[2][i]), act[3][i])
         rate[i] = p[i] + 0.5 * h * pdot[i]
     return q_mid, rate
+
+
+@njit(cache=True)
+def _mid_into(q, p, pdot, h, lower, upper, out):
+    """out = q + h/2 p + h^2/8 pdot clipped to the limits: the shape a step's lattice
+    basis is taken at (one formula for :func:`mid_shape` and its prediction)."""
+    for i in range(q.shape[0]):
+        out[i] = min(max(q[i] + 0.5 * h * p[i] + 0.125 * h * h * pdot[i], lower[i]), upper[i])
 
 
 @njit(cache=True)
@@ -379,8 +358,8 @@ def predict_mid_shapes(y, qc, h, m, act):
     p2 = np.empty(n)
     for k in range(m):
         pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, a1)
+        _mid_into(q, p, a1, h, lower, upper, out[k])
         for i in range(n):
-            out[k, i] = min(max(q[i] + 0.5 * h * p[i] + 0.125 * h * h * a1[i], lower[i]), upper[i])
             q2[i] = q[i] + 0.5 * h * p[i]
             p2[i] = p[i] + 0.5 * h * a1[i]
         pdot_into(q2, p2, qc, omega, zeta, lower, upper, rate_limit, a2)
@@ -512,11 +491,11 @@ def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env,
         if aero_on and s != s_prev:
             interp_into(s, QF3, QM3, Jp3, Mp3, QF, QM, Jp, Mp)
             s_prev = s
-        _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
-        if not _finite(y_new):
+        c = _checked_step(y, qc, thr, h, act, thrust, mass, aero, env, cache, envl, ws, ks,
+                          y_new)  # fmt: skip
+        if c == 3:
             return y, k, 3
-        y[:] = y_new
-        if outside(y, envl, env[1]):
+        if c == 4:
             return y, k + 1, 4
     return y, n_steps, 0
 
@@ -709,19 +688,15 @@ class FastPath:
         if not self._new_segment(q_mid, direction, ahead) or self._on_segment(q_mid) is None:
             self._set_knots([(q_mid.copy(), self._build(q_mid))])
 
-    def aero_for(self, q_mid, exact: bool = False, direction=None):
-        """Basis tuple for shape q_mid: exact (``exact=True``) or from the knot segment."""
+    def held_basis(self, q):
+        """The exact basis of a held shape q, which becomes the only knot: the next
+        motion starts there."""
         if not self.aero_on:
             return self._aero
-        if exact:
-            # a held shape is where the next motion starts: its exact basis is the first knot
-            self._aero = self._build(q_mid)
-            k = self._knots
-            if not (len(k) == 1 and np.array_equal(k[0][0], q_mid)):
-                self._set_knots([(q_mid.copy(), self._aero)])
-            return self._aero
-        self.cover(q_mid, direction)
-        self._aero = self._interpolated(self._on_segment(q_mid))
+        self._aero = self._build(q)
+        k = self._knots
+        if not (len(k) == 1 and np.array_equal(k[0][0], q)):
+            self._set_knots([(q.copy(), self._aero)])
         return self._aero
 
     def _reach(self, q, u):
@@ -836,7 +811,7 @@ class FastPath:
 
     def run_held(self, y, qc, thr, h, n_sub, n_out):
         """Intervals with held commands and shape in one compiled call (see rk4_run_record)."""
-        aero = self.aero_for(y[13 : 13 + self.n].copy(), exact=True)
+        aero = self.held_basis(y[13 : 13 + self.n].copy())
         return rk4_run_record(
             y, qc, thr, h, n_sub, n_out, self.act, self.thrust, self.mass, aero, self.env,
             self.cache, self.envl,
@@ -864,12 +839,10 @@ class FastPath:
         while k < n_steps:
             if self.held(y, qc):
                 # shape held for the rest of the interval: one compiled call
-                aero = self.aero_for(y[13 : 13 + n].copy(), exact=True)
-                y, done, code = rk4_run(
-                    y, qc, thr, h, n_steps - k, self.act, self.thrust, self.mass, aero,
-                    self.env, self.cache, self.envl,
-                )  # fmt: skip
-                return y, k + done, code
+                Y, _, code, y_last, j = self.run_held(y, qc, thr, h, n_steps - k, 1)
+                if code == 0:
+                    return Y[0], n_steps, 0
+                return y_last, k + j, 3 if code == 1 else 4
             if self.aero_on:
                 q_mid, rate = mid_shape(y, qc, h, self.act)
                 if self._on_segment(q_mid) is None:

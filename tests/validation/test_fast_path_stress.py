@@ -170,9 +170,10 @@ def test_rl_scenario_hits_stops_and_actuators_are_exact(ac, rl):
 def test_rl_fast_vs_exact_rk4(rl, dt_out):
     """Same RK4 steps and command holding: the only difference is the lattice shape
     frozen at mid-step and the knot interpolation. Measured (dt_out 0.02 / 0.05):
-    M_aero_b 6.8e-4, 1.04e-3, 8.5e-4 / 6.7e-4, 1.11e-3, 8.5e-4 of each component's
-    peak (peaks 247, 311, 405 N m); attitude 0.066 deg; omega 2.9e-3 rad/s; M4 2.2e-8.
-    (On the paper's smooth gull ramp test_fast_path.py measures 2.1e-4.)"""
+    M_aero_b 6.8e-4, 4.8e-4, 7.5e-4 / 6.8e-4, 4.9e-4, 7.2e-4 of each component's
+    peak (peaks 247, 311, 405 N m); attitude 0.067 deg; omega 2.9e-3 rad/s; M4 2.2e-8.
+    (At commit de18a41, before the knot rules of FastPath._new_segment: up to
+    1.1e-3. On the paper's smooth gull ramp test_fast_path.py measures 2.1e-4.)"""
     _, a = rl["fast"][dt_out]
     _, b = rl["exact"][dt_out]
     e_m = _rel(a.M_aero_b, b.M_aero_b)
@@ -188,7 +189,7 @@ def test_rl_fast_vs_exact_rk4(rl, dt_out):
 
 def test_rl_fast_vs_rk_merson(rl):
     """Against RK-Merson rtol 1e-8 (adaptive, exact lattice). Measured: M_aero_b
-    6.6e-4, 1.01e-3, 8.7e-4 of peak; attitude 0.122 deg (exact RK4 alone: 0.056 deg,
+    6.6e-4, 4.9e-4, 7.3e-4 of peak; attitude 0.123 deg (exact RK4 alone: 0.056 deg,
     M_aero 4.8e-4, 1.8e-4, 3.2e-4); M4 1.1e-5, 1.1e-5, 3.0e-5; q 1.6e-5 rad (RK4
     truncation of the actuators, the same on both RK4 paths)."""
     _, a = rl["fast"][0.02]
@@ -209,10 +210,9 @@ def test_rl_fast_vs_rk_merson(rl):
 def test_rl_basis_builds_are_bounded(rl):
     """No runaway: a step asks for at most one new knot segment (three bases), so the
     builds can never exceed 3 per step (+1, the exact basis the first output builds).
-    Measured: 839 builds in 300 steps at dt_out 0.02 and 0.05, 2.8 per step: 282 new
-    segments, 275 of them laid afresh at the mid-step shape (3 bases), 6 continued
-    from the far knot (2), 1 single knot at a stop, plus the first output's exact
-    basis. The 4-D paths curve out of the 1e-4 rad tube within one step."""
+    Measured: 296 builds in 300 steps at dt_out 0.02 and 0.05 (at commit de18a41,
+    before knots were judged by the predicted coming shapes: 839, most of them on
+    segments that the 4-D paths left within one step)."""
     for dt_out in (0.02, 0.05):
         sim, h = rl["fast"][dt_out]
         builds = sim.fast.n_basis_builds
