@@ -551,7 +551,7 @@ class Simulator:
         hist.step_err = np.asarray(res.steps_err)[acc]
         hist.rejected = int(res.n_rejected)
         hist.n_steps = int(res.n_accepted)
-        hist.n_forced = int(getattr(res, "n_forced", 0))
+        hist.n_forced = int(res.n_forced)
         hist.n_evals = n_evals
         hist.vlm_builds = vlm_builds
         hist.status = "ok" if res.status == "ok" else res.status
