@@ -6,7 +6,10 @@ writes PNG figures like the paper's and ``metrics.json``.
 - asymmetric (IV.A.2): trimmed at 90 m/s with the symmetric gull; at t = 15 s
   the left gull goes to 0 deg with a 0.1 s ramp; 60 s in all.
 - antisymmetric (IV.B.2): trimmed with the flat wing; the right gull goes to
-  +theta and the left to -theta (0.1 s ramps), held, then restored.
+  -theta (the paper's "V": inner segment down, knee at the bottom) and the left
+  to +theta (0.1 s ramps), held, then restored. In this sense the body first
+  rolls left while the wings fold and the aircraft then turns right, as in the
+  paper's Figs. 18-20 (the README's paper-manoeuvres section says why).
 - actuator (IV.A.2, Figs. 12-13): the asymmetric morph with w = 20 rad/s and
   with a slow actuator (5 and 10 rad/s).
 """
@@ -84,7 +87,8 @@ def antisymmetric(cfg: ManeuverConfig | None = None, ac=None):
 
     def commands(t):
         f = ramp(t, cfg.t_start, cfg.ramp_s, 0.0, 1.0) - ramp(t, t_back, cfg.ramp_s, 0.0, 1.0)
-        return {"gull_right": f * th, "gull_left": -f * th}
+        # the paper's right-wing "V" is our negative gull (see the module docstring)
+        return {"gull_right": -f * th, "gull_left": f * th}
 
     return sim.run(tr.state, commands, t_end=cfg.t_end, dt_out=cfg.dt_out), tr
 
