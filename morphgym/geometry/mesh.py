@@ -11,11 +11,10 @@ import fnmatch
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numba import njit
 
 from morphgym.geometry.camber import camber_slope
 from morphgym.geometry.spacing import chord_stations, uniform
-
-_CHORD_DIR_B = np.array([-1.0, 0.0, 0.0])  # leading edge -> trailing edge, untwisted
 
 
 @dataclass(frozen=True)
@@ -52,10 +51,6 @@ class PanelSet:
         return int(self.A.shape[0])
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
 def oriented_sections(planform) -> tuple[list, tuple[int, ...]]:
     """Sections ordered so that the lattice normal points up (-z_b) for lifting surfaces.
 
@@ -64,10 +59,10 @@ def oriented_sections(planform) -> tuple[list, tuple[int, ...]]:
     """
     secs = list(planform.sections)
     n_span = tuple(planform.n_span)
-    le0 = np.asarray(secs[0].le_b)
-    le1 = np.asarray(secs[-1].le_b)
-    n = np.cross(_CHORD_DIR_B, le1 - le0)
-    if n[2] > 1e-9 * np.linalg.norm(n):
+    (_, y0, z0), (_, y1, z1) = secs[0].le_b, secs[-1].le_b
+    # (-x_b) x (le1 - le0), written out: the chord direction has one non-zero component
+    nz = -(y1 - y0)
+    if nz > 1e-9 * np.sqrt((z1 - z0) ** 2 + nz * nz):
         secs = secs[::-1]
         n_span = n_span[::-1]
     return secs, n_span
@@ -75,15 +70,30 @@ def oriented_sections(planform) -> tuple[list, tuple[int, ...]]:
 
 def section_chord_vectors(secs) -> np.ndarray:
     """(K, 3) chord vectors LE -> TE with the sections' nose-up twist applied."""
-    le = np.array([s.le_b for s in secs])
+    le = np.array([s.le_b for s in secs], dtype=float)
+    twist = np.radians(np.array([s.twist_deg for s in secs], dtype=float))
+    chord = np.array([s.chord for s in secs], dtype=float)
     out = np.empty_like(le)
-    for k, s in enumerate(secs):
-        lo, hi = max(k - 1, 0), min(k + 1, len(secs) - 1)
-        span_dir = le[hi] - le[lo]
-        n_up = _unit(np.cross(_CHORD_DIR_B, span_dir))
-        t = np.radians(s.twist_deg)
-        out[k] = s.chord * (np.cos(t) * _CHORD_DIR_B - np.sin(t) * n_up)
+    _chord_vectors(le, chord, np.cos(twist), np.sin(twist), out)
     return out
+
+
+@njit(cache=True)
+def _chord_vectors(le, chord, cos_t, sin_t, out):
+    """Chord vectors: -x_b rotated nose-up by the twist about the local span direction
+    (central difference of the leading edges; one-sided at the ends)."""
+    K = le.shape[0]
+    nu = np.empty(3)
+    for k in range(K):
+        lo, hi = max(k - 1, 0), min(k + 1, K - 1)
+        bx = le[hi, 0] - le[lo, 0]
+        by = le[hi, 1] - le[lo, 1]
+        bz = le[hi, 2] - le[lo, 2]
+        _cross_unit(-1.0, 0.0, 0.0, bx, by, bz, nu)
+        c, s = cos_t[k], sin_t[k]
+        out[k, 0] = chord[k] * (c * -1.0 - s * nu[0])
+        out[k, 1] = chord[k] * (c * 0.0 - s * nu[1])
+        out[k, 2] = chord[k] * (c * 0.0 - s * nu[2])
 
 
 def planform_mesh(planform, chord_scale: float = 1.0, span_scale: float = 1.0):
@@ -111,45 +121,119 @@ def planform_mesh(planform, chord_scale: float = 1.0, span_scale: float = 1.0):
     x0, x1 = xs[:-1], xs[1:]
     xq = x0 + 0.25 * (x1 - x0)
     xc = x0 + 0.75 * (x1 - x0)
-    slope = camber_slope(planform.camber, xc)
-    out = {k: [] for k in ("A", "B", "C", "M", "normal", "corners", "area")}
-    for t in range(len(secs) - 1):
-        ns = max(1, int(round(n_span[t] * span_scale)))
-        eta = uniform(ns)
-        e0, e1 = eta[:-1], eta[1:]
-        em = 0.5 * (e0 + e1)
+    slope = np.ascontiguousarray(camber_slope(planform.camber, xc), dtype=float)
+    etas = [uniform(max(1, int(round(n_span[t] * span_scale)))) for t in range(len(secs) - 1)]
+    eta_ptr = np.zeros(len(etas) + 1, dtype=np.int64)
+    eta_ptr[1:] = np.cumsum([e.size for e in etas])
+    n = xq.size * int(sum(e.size - 1 for e in etas))
+    out = {
+        "A": np.empty((n, 3)),
+        "B": np.empty((n, 3)),
+        "C": np.empty((n, 3)),
+        "M": np.empty((n, 3)),
+        "normal": np.empty((n, 3)),
+        "corners": np.empty((n, 4, 3)),
+        "area": np.empty(n),
+    }
+    trapezoid_panels(
+        np.ascontiguousarray(le, dtype=float), np.ascontiguousarray(cv, dtype=float),
+        np.ascontiguousarray(x0), np.ascontiguousarray(x1), xq, xc, slope,
+        np.concatenate(etas), eta_ptr, out["A"], out["B"], out["C"], out["M"],
+        out["normal"], out["corners"], out["area"],
+    )  # fmt: skip
+    return out
 
-        def point(xi, et, t=t):
-            # bilinear surface between the two sections; xi (nc,1), et (1,ns) -> (nc, ns, 3)
-            xi = xi[..., None]
-            et = et[..., None]
-            p0 = le[t] + xi * cv[t]
-            p1 = le[t + 1] + xi * cv[t + 1]
-            return (1.0 - et) * p0 + et * p1
 
-        X0, X1 = x0[:, None], x1[:, None]
-        A = point(xq[:, None], e0[None, :])
-        B = point(xq[:, None], e1[None, :])
-        C = point(xc[:, None], em[None, :])
-        c_loc = point(X1, em[None, :]) - point(X0, em[None, :])
-        n_flat = _unit(np.cross(c_loc, B - A))
-        c_hat = _unit(c_loc)
-        s = slope[:, None, None]
-        normal = _unit(n_flat - s * c_hat)
-        p00 = point(X0, e0[None, :])
-        p01 = point(X0, e1[None, :])
-        p11 = point(X1, e1[None, :])
-        p10 = point(X1, e0[None, :])
-        corners = np.stack((p00, p01, p11, p10), axis=2)
-        area = 0.5 * np.linalg.norm(np.cross(p11 - p00, p01 - p10), axis=-1)
-        out["A"].append(A.reshape(-1, 3))
-        out["B"].append(B.reshape(-1, 3))
-        out["C"].append(C.reshape(-1, 3))
-        out["M"].append((0.5 * (A + B)).reshape(-1, 3))
-        out["normal"].append(normal.reshape(-1, 3))
-        out["corners"].append(corners.reshape(-1, 4, 3))
-        out["area"].append(area.reshape(-1))
-    return {k: np.concatenate(v) for k, v in out.items()}
+@njit(cache=True)
+def _point(le, cv, t, xi, et, out):
+    """Bilinear surface between sections t and t + 1 at chord fraction xi, span fraction et."""
+    for k in range(3):
+        p0 = le[t, k] + xi * cv[t, k]
+        p1 = le[t + 1, k] + xi * cv[t + 1, k]
+        out[k] = (1.0 - et) * p0 + et * p1
+
+
+@njit(cache=True)
+def _cross_unit(ax, ay, az, bx, by, bz, out):
+    """out = unit(a x b); the operation order of numpy's cross and norm (same bits)."""
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    r = np.sqrt(cx * cx + cy * cy + cz * cz)
+    out[0] = cx / r
+    out[1] = cy / r
+    out[2] = cz / r
+
+
+@njit(cache=True)
+def trapezoid_panels(
+    le, cv, x0, x1, xq, xc, slope, eta, eta_ptr, A, B, C, M, normal, corners, area
+):  # fmt: skip
+    """Panels of the trapezoids between consecutive sections, trapezoid by trapezoid,
+    chordwise strip by strip, spanwise across each strip (the lattice's run order).
+
+    le, cv: (K, 3) section leading edges and chord vectors; x0, x1 (nc,) chord
+    fractions of the strip edges, xq, xc their quarter and three-quarter points,
+    slope (nc,) camber slope at xc; eta: spanwise stations of trapezoid t in
+    eta[eta_ptr[t]:eta_ptr[t + 1]]. Fills A, B, C, M, normal (N, 3), corners
+    (N, 4, 3) (LE-left, LE-right, TE-right, TE-left) and area (N,).
+    """
+    nc = xq.shape[0]
+    c0 = np.empty(3)
+    c1 = np.empty(3)
+    nf = np.empty(3)
+    ch = np.empty(3)
+    k = 0
+    for t in range(eta_ptr.shape[0] - 1):
+        lo = eta_ptr[t]
+        ns = eta_ptr[t + 1] - lo - 1
+        for i in range(nc):
+            for j in range(ns):
+                e0 = eta[lo + j]
+                e1 = eta[lo + j + 1]
+                em = 0.5 * (e0 + e1)
+                _point(le, cv, t, xq[i], e0, A[k])
+                _point(le, cv, t, xq[i], e1, B[k])
+                _point(le, cv, t, xc[i], em, C[k])
+                for d in range(3):
+                    M[k, d] = 0.5 * (A[k, d] + B[k, d])
+                # local chord at mid-span: normal of the flat panel, then tilted by the camber
+                _point(le, cv, t, x1[i], em, c1)
+                _point(le, cv, t, x0[i], em, c0)
+                lx = c1[0] - c0[0]
+                ly = c1[1] - c0[1]
+                lz = c1[2] - c0[2]
+                _cross_unit(
+                    lx, ly, lz, B[k, 0] - A[k, 0], B[k, 1] - A[k, 1], B[k, 2] - A[k, 2], nf
+                )
+                r = np.sqrt(lx * lx + ly * ly + lz * lz)
+                ch[0] = lx / r
+                ch[1] = ly / r
+                ch[2] = lz / r
+                s = slope[i]
+                gx = nf[0] - s * ch[0]
+                gy = nf[1] - s * ch[1]
+                gz = nf[2] - s * ch[2]
+                r = np.sqrt(gx * gx + gy * gy + gz * gz)
+                normal[k, 0] = gx / r
+                normal[k, 1] = gy / r
+                normal[k, 2] = gz / r
+                cr = corners[k]
+                _point(le, cv, t, x0[i], e0, cr[0])
+                _point(le, cv, t, x0[i], e1, cr[1])
+                _point(le, cv, t, x1[i], e1, cr[2])
+                _point(le, cv, t, x1[i], e0, cr[3])
+                dx = cr[2, 0] - cr[0, 0]
+                dy = cr[2, 1] - cr[0, 1]
+                dz = cr[2, 2] - cr[0, 2]
+                fx = cr[1, 0] - cr[3, 0]
+                fy = cr[1, 1] - cr[3, 1]
+                fz = cr[1, 2] - cr[3, 2]
+                ax = dy * fz - dz * fy
+                ay = dz * fx - dx * fz
+                az = dx * fy - dy * fx
+                area[k] = 0.5 * np.sqrt(ax * ax + ay * ay + az * az)
+                k += 1
 
 
 MAX_SCALE = 20.0  # largest mesh refinement factor
