@@ -1,7 +1,7 @@
 """morphgym: a morphing gull-wing aircraft as a reinforcement-learning problem.
 
 Physics after Obradovic & Subbarao, "Modeling of Flight Dynamics of
-Morphing-Wing Aircraft", Journal of Aircraft, 2011. Conventions: DESIGN.md.
+Morphing-Wing Aircraft", Journal of Aircraft, 2011. Design notes: docs/design.md.
 """
 
 from morphgym.aero.tunnel import WindTunnelResult, wind_tunnel

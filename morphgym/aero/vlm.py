@@ -1,6 +1,6 @@
 """The :class:`VortexLattice` solver object: owns the mesh, buffers and caches.
 
-One solve (paper section II, DESIGN.md section 3):
+One solve (paper section II, docs/design.md section 3):
 
 1. pose the panels for morph vector q (joint-tree recursive rotation) and
    their morphing velocities for rates p (exact twists, dx/dq p);

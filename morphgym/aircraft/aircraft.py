@@ -295,7 +295,7 @@ class Aircraft:
 
     # ------------------------------------------------------------------ export
     def multibody(self) -> list[dict]:
-        """Rigid-part tree at q = 0 for outside multibody tools (DESIGN.md section 7).
+        """Rigid-part tree at q = 0 for outside multibody tools (docs/design.md section 5).
 
         One dict per rigid body (airframe first): name, parent (None for the
         root), mass, com (own frame), inertia (about com, own frame), joint_pos

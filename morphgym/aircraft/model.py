@@ -4,7 +4,7 @@ All geometry is given in body axes (x forward, y right, z down, metres) with
 every morph variable at zero ("design pose", for the gull wing the flat wing).
 Joints rotate their subtree about a hinge line; the hinge angle is
 ``sum_v gain_v * q_v`` over the morph variables that drive the joint
-(DESIGN.md sections 1 and 4). Angles are radians unless a name says ``_deg``.
+(docs/design.md sections 1 and 2). Angles are radians unless a name says ``_deg``.
 
 Every constructor validates its arguments and raises ``ValueError`` whose
 message reads ``<field>=<value>: <problem>; allowed: <what is allowed>``. The

@@ -5,7 +5,7 @@ wings-level flight; omega_b = Omega (-sin theta, sin phi cos theta, cos phi
 cos theta) in a steady turn at Omega), zero morph rates and accelerations; the
 actuators sit at their commands and the thrust at its commanded value.
 Residuals are the body-frame accelerations Vdot_b (m/s^2) and omegadot_b
-(rad/s^2) from the full morphing equations of motion (DESIGN.md section 5).
+(rad/s^2) from the full morphing equations of motion (docs/design.md section 6).
 
 A steady turn (``turn_rate_deg_s`` not 0) is coordinated (sideslip 0) and adds
 three lateral unknowns to the three below: the bank angle, an antisymmetric gull

@@ -1,4 +1,4 @@
-"""Morphing-aircraft equations of motion (paper eqs. 4-20 as corrected in DESIGN.md section 5).
+"""Morphing-aircraft equations of motion (paper eqs. 4-20, corrected: docs/design.md section 6).
 
 State vector ``y`` (float64), n morph variables:
 
@@ -23,7 +23,7 @@ With ``d = r_cm(q)`` and its body-frame rates ``dd``, ``ddd``, ``h_rel`` and
 (h = h_rel, hdot = hdot_rel).
 
 ``tau_ext`` is about O and includes the gravity moment ``d x m g_b``. Model
-variants (DESIGN.md section 5): ``full``; ``inertia_only`` (J(q) and Jdot w
+variants (docs/design.md section 6): ``full``; ``inertia_only`` (J(q) and Jdot w
 only; CM held at O, no h_rel terms); ``rigid`` (J frozen at the reference
 configuration). The aerodynamics always see the current shape and its
 morphing velocity.
@@ -160,7 +160,7 @@ def _kinematic_terms(Jdot, d, dd, V, w):
 
 @njit(cache=True)
 def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
-    """Solve the coupled 6x6 system of DESIGN.md section 5 (see module docstring).
+    """Solve the coupled 6x6 system of docs/design.md section 6 (see module docstring).
 
     ``tau_ext`` about O must not contain the gravity moment; it is added here
     as ``d x m g_b``. Returns the scalars (Vdot_x, Vdot_y, Vdot_z, wdot_x, wdot_y,
@@ -224,7 +224,7 @@ def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
 
 @njit(cache=True)
 def eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot):
-    """The paper's morphing moments and forces (DESIGN.md section 5) after the solve:
+    """The paper's morphing moments and forces (docs/design.md section 6) after the solve:
     (8, 3) rows M1..M4, F1..F4 (N m, N), body axes."""
     d0, d1, d2 = d[0], d[1], d[2]
     w0, w1, w2 = w[0], w[1], w[2]

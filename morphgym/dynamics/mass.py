@@ -1,5 +1,5 @@
 """Mass model of a morphing aircraft: point-mass lumps, r_cm(q), J(q) and their
-morphing time derivatives (paper section III.C, eqs. 23-31; DESIGN.md section 4).
+morphing time derivatives (paper section III.C, eqs. 23-31; docs/design.md section 5).
 
 Lumps
     Every rigid :class:`~morphgym.aircraft.model.MassPart` (mass ``m``, CM ``c``,
@@ -86,7 +86,7 @@ def part_lumps(mass: float, cm_b, inertia_cm_b) -> tuple[np.ndarray, np.ndarray]
     Returns:
         X (6, 3) lump positions (m) and masses (6,) (kg, each m / 6), placed at
         ``cm +- sqrt(3 S_i / m) e_i`` on the principal axes of the second-moment
-        tensor ``S = tr(J) / 2 I - J`` (module docstring; DESIGN.md section 4).
+        tensor ``S = tr(J) / 2 I - J`` (module docstring; docs/design.md section 5).
     """
     m = float(mass)
     c = np.asarray(cm_b, dtype=float).reshape(3)
@@ -443,7 +443,7 @@ class MassDerivatives:
 
 @dataclass(frozen=True)
 class MassState:
-    """Inertial quantities for one (q, p, pdot), body frame, about O (DESIGN.md 4-5).
+    """Inertial quantities for one (q, p, pdot), body axes about O (docs/design.md sections 5-6).
 
     Attributes:
         mass: total mass m, kg.
@@ -473,7 +473,7 @@ class MassState:
 
 # ---------------------------------------------------------------------- model
 class MassModel:
-    """An aircraft's mass parts collapsed once into point-mass lumps (DESIGN.md section 4).
+    """An aircraft's mass parts collapsed once into point-mass lumps (docs/design.md section 5).
 
     Args:
         aircraft: an :class:`~morphgym.aircraft.aircraft.Aircraft` with mass parts.
@@ -601,7 +601,7 @@ class MassModel:
 
     def evaluate(self, q, p, pdot, mode: str | None = None) -> MassState:
         """:class:`MassState` for morph positions q (rad), rates p (rad/s) and
-        accelerations pdot (rad/s^2), each (n,). Eqs. 23-31; DESIGN.md sections 4-5.
+        accelerations pdot (rad/s^2), each (n,). Eqs. 23-31; docs/design.md sections 5-6.
 
         Raises ValueError naming ``q``, ``p`` or ``pdot`` for a wrong shape or a
         non-finite entry. ``mode`` overrides the model's mode (its default delta).

@@ -119,7 +119,7 @@ NONUNIFORM_CASES = [
 
 @pytest.mark.parametrize("h_min, h_max", NONUNIFORM_CASES)
 def test_nonuniform_spacing_properties(h_min, h_max):
-    """Paper section II / DESIGN.md section 3: stations 0 -> 1; trailing half uniform with
+    """Paper section II / docs/design.md section 2: stations 0 -> 1; trailing half uniform with
     spacing 0.5/ceil(0.5/h_max) <= h_max; leading half a geometric sequence (constant
     ratio > 1) from h_min at the leading edge, never larger than the trailing spacing."""
     x = nonuniform(h_min, h_max)

@@ -238,7 +238,7 @@ def test_lattice_circulation_matches_numpy_solve():
 
 
 def test_air_velocity_and_normal_rhs():
-    """v_air = wind - V_b - omega x r - v'(r) (DESIGN.md section 3); rhs = -n . v_air."""
+    """v_air = wind - V_b - omega x r - v'(r) (docs/design.md section 3); rhs = -n . v_air."""
     rng = np.random.default_rng(9)
     X = rng.normal(size=(8, 3))
     V_b, omega_b, wind_b = rng.normal(size=(3, 3))
@@ -256,7 +256,7 @@ def test_air_velocity_and_normal_rhs():
 # ------------------------------------------------------------------- solver vs reference kernels
 def test_solver_circulations_and_loads_match_reference_kernels():
     """The VortexLattice solve (whatever fast path it uses) reproduces eq. 1 and the
-    Kutta-Joukowski loads (DESIGN.md section 3) built here from the reference kernels
+    Kutta-Joukowski loads (docs/design.md section 3) built here from the reference kernels
     and numpy: AIC from aic_matrix, gamma by numpy.linalg.solve, F_j = rho Gamma_j
     (v_air(M_j) + sum_k W_jk Gamma_k) x l_j, M = sum M_j x F_j about O."""
     from morphgym import Aircraft, VortexLattice

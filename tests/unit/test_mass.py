@@ -1,5 +1,5 @@
 """Mass model (morphgym.dynamics.mass): lumps, r_cm(q), J(q), morphing derivatives
-(paper eqs. 23-31, DESIGN.md section 4)."""
+(paper eqs. 23-31, docs/design.md section 5)."""
 
 import math
 

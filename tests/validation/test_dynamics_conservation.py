@@ -1,7 +1,7 @@
 """Free-floating morphing flight: conservation laws and the independent multibody reference.
 
 With aero, gravity and thrust off no external load acts on the aircraft, so
-(DESIGN.md section 5, "Checks that must hold") any morph history must keep
+(docs/design.md section 6, "What the tests hold these equations to") any morph history must keep
 
 - the total earth-frame linear momentum
   ``P_e = C_eb m (V_b + omega x d + dd)``,
@@ -220,7 +220,7 @@ def test_momentum_conserved_and_cm_on_line(ac, ref, sim, history, start):
 
 def test_conservation_detects_a_dropped_term(ac):
     """The momentum check can fail: with model="inertia_only" (CM held at O, no h_rel
-    terms; DESIGN.md section 5) the antisymmetric fold from rest no longer conserves
+    terms; docs/design.md section 6) the antisymmetric fold from rest no longer conserves
     the true H_e (computed here with the true d, dd and h_rel from the full model, which
     depend on q, p only, and both runs have the same q, p histories). Expect a change of
     H_e above 1e-3 of its largest term (measured ~1: the body spins up only by J(q)

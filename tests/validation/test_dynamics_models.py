@@ -3,7 +3,7 @@
 1. q held fixed, no external loads: the morphing EOM reduce to the torque-free
    rigid body, i.e. Euler's equations ``J wdot = -w x J w`` about the CM
    (checked against scipy ``solve_ivp``, and energy / |h| conservation).
-2. ``model="full" | "inertia_only" | "rigid"`` (DESIGN.md section 5) differ
+2. ``model="full" | "inertia_only" | "rigid"`` (docs/design.md section 6) differ
    exactly by the terms they drop: the accelerations of each are re-derived
    here with numpy from the diagnostics, and the diagnostics themselves are
    checked against finite differences of ``Aircraft.mass_properties`` and the
@@ -170,7 +170,7 @@ def variant_eval(ac):
 
 
 def solve_6x6(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F, tau, g_b):
-    """DESIGN.md section 5, written out: returns (Vdot, wdot)."""
+    """docs/design.md section 6, written out: returns (Vdot, wdot)."""
     A = np.zeros((6, 6))
     A[:3, :3] = m * np.eye(3)
     A[:3, 3:] = -m * skew(d)
@@ -200,7 +200,7 @@ def _loads(ac, diag):
 
 def test_aero_loads_identical_across_models(ac, variant_eval):
     """All variants see the same shape, morphing velocity and flight state, so the
-    aerodynamic and thrust loads are the same (DESIGN.md section 5: "In every variant the
+    aerodynamic and thrust loads are the same (docs/design.md section 6: "In every variant the
     aerodynamics see the current shape and its morphing velocity"). Tolerance: 1e-12
     relative to |F_aero|, |M_aero| (measured: bit-identical)."""
     out, _, _ = variant_eval
@@ -244,8 +244,8 @@ def _close(a, b, label, rel=1e-10):
 
 def test_inertia_only_terms(ac, variant_eval):
     """model="inertia_only": J(q) and M1 = -Jdot w as in "full" (same shape and rates),
-    CM held at O, M2..M4 and F1..F4 zero; accelerations = the 6x6 system of DESIGN.md
-    section 5 with d = dd = ddd = h_rel = hdot_rel = 0, re-solved with numpy.
+    CM held at O, M2..M4 and F1..F4 zero; accelerations = the 6x6 system of docs/design.md
+    section 6 with d = dd = ddd = h_rel = hdot_rel = 0, re-solved with numpy.
     Tolerance: J 1e-12 kg m^2 against ``ac.mass_properties(q)``, M1 equal to full's to
     1e-13, accelerations 1e-10 relative."""
     out, st, _ = variant_eval
@@ -411,7 +411,7 @@ def test_antisymmetric_fold_no_cm_motion(ac):
     the weight; see F1_FD_FLOOR), while the intra-body angular momentum
     makes M4 = -hdot_rel large (> 1 N m).
 
-    In this code the body origin O is the CM of the 30-deg reference shape (DESIGN.md
+    In this code the body origin O is the CM of the 30-deg reference shape (docs/design.md
     section 1), so at the flat wing d = (0, 0, 0.014) m != 0 and F3 = -m wdot x d,
     F4 = -m w x (w x d) are the ordinary terms of a body whose CM is not at O; they are
     checked against their definitions with the constant d (1e-12 relative). The

@@ -1,7 +1,7 @@
 """The compiled RK4 path (morphgym.dynamics.fast) against the exact RK-Merson path.
 
 The fast path freezes the lattice shape over each RK4 step (at the predicted mid-step
-shape) and uses the exact quadratic load basis; DESIGN.md section 6 allows it with its
+shape) and uses the exact quadratic load basis; docs/design.md section 9 allows it with its
 error measured on a paper manoeuvre below 1% in the aero moments. Commands are held
 over each 0.02 s control step in both runs so that only the aero freeze differs.
 """

@@ -25,7 +25,7 @@ def ac():
 def test_table1_mass_and_inertia(ac):
     mp = ac.mass_properties()
     assert mp.mass == pytest.approx(50.0, rel=1e-2)
-    assert np.allclose(mp.cm_b, 0.0, atol=1e-9)  # O is the reference CM (DESIGN.md 1)
+    assert np.allclose(mp.cm_b, 0.0, atol=1e-9)  # O is the reference CM (docs/design.md section 1)
     J = mp.inertia_b
     for (i, j), want in {(0, 0): 10.0, (1, 1): 17.0, (2, 2): 11.0, (0, 2): -1.8}.items():
         assert J[i, j] == pytest.approx(want, rel=1e-2), (i, j, J[i, j])
@@ -58,7 +58,7 @@ def test_dimensions(ac):
 
 
 def test_gull_morph_shape(ac):
-    """Positive gull: inner segment tip up (-z), outer segment back down (DESIGN.md 1)."""
+    """Positive gull: inner segment tip up (-z), outer back down (docs/design.md section 1)."""
     P = ac.panel_points(REF)
     ps = ac.panels("paper")
     names = ps.planform_names
