@@ -1,8 +1,31 @@
-"""``wind_tunnel``: one steady VLM solve at a flow condition, with coefficients."""
+"""``wind_tunnel``: one steady VLM solve at a flow condition, with coefficients.
+
+Lattices are reused between calls. Without ``vlm=``, ``wind_tunnel`` keeps
+the design-pose mesh per (aircraft, mesh) and the posed, factored lattice per
+(aircraft, mesh, wake, Mach number, shape) in a bounded LRU cache
+(:data:`LATTICE_CACHE_SIZE` lattices, at most :data:`LATTICE_CACHE_MAX_BYTES`
+of lattice buffers; a lattice larger than that alone is not kept). A sweep in
+alpha, beta, airspeed or rates at one shape therefore poses the geometry once;
+with ``wake="body"`` (or the same flow direction) it also factors the lattice
+once. The cache does not change results: a hit returns the same numbers, bit
+for bit, as a cold computation (tests/unit/test_tunnel_cache.py).
+
+The aircraft is keyed by identity plus a check of everything the lattice is
+built from (reference, morph variables, joints with their drive gains,
+planforms, mesh presets): assigning a new value to any of these attributes, or
+changing a drive gain or preset in place, retires the aircraft's lattices.
+:func:`clear_lattice_cache` empties the cache; :func:`lattice_cache_info`
+reports its use.
+"""
 
 from __future__ import annotations
 
+import copy
+import itertools
 import math
+import threading
+import weakref
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,7 +102,145 @@ def _finite(name: str, v, lo=None, hi=None, unit="") -> float:
 
 
 def _vec3(name: str, v, unit: str = "") -> np.ndarray:
+    """Three finite numbers as a (3,) array (the common case checked inline)."""
+    if type(v) in (tuple, list) and len(v) == 3:
+        try:
+            x = [float(c) for c in v if type(c) in (float, int)]
+        except OverflowError:  # an int too large for a float: refused below
+            x = ()
+        if len(x) == 3 and all(math.isfinite(c) for c in x):
+            return np.array(x)
     return check_vec3(name, v, max_abs=math.inf, unit=unit)
+
+
+LATTICE_CACHE_SIZE = 16  # lattices kept by wind_tunnel (least recently used dropped first)
+LATTICE_CACHE_MAX_BYTES = 128 * 2**20  # their buffers at most (245 panels: 2.5 MB each)
+_MESH_CACHE_SIZE = 16  # design-pose meshes (small: ~0.3 kB per panel)
+# what the lattice is built from; anything else the call reads afresh
+_LATTICE_ATTRS = ("reference", "morph_vars", "joints", "planforms", "mesh_presets")
+
+
+class _Token:
+    """An aircraft's lattice inputs as they were when its cache serial was issued.
+
+    The attributes are immutable (frozen dataclasses of tuples) except the joints'
+    drive dicts and the mesh presets, whose contents are compared against copies.
+    """
+
+    __slots__ = ("serial", "refs", "drives", "presets")
+
+    def __init__(self, serial: int, aircraft):
+        self.serial = serial
+        self.refs = tuple(getattr(aircraft, k) for k in _LATTICE_ATTRS)
+        self.drives = tuple(dict(j.drive) for j in aircraft.joints)
+        self.presets = copy.deepcopy(aircraft.mesh_presets)
+
+    def matches(self, aircraft) -> bool:
+        for k, r in zip(_LATTICE_ATTRS, self.refs, strict=True):
+            if getattr(aircraft, k) is not r:
+                return False
+        if aircraft.mesh_presets != self.presets:
+            return False
+        return all(j.drive == d for j, d in zip(aircraft.joints, self.drives, strict=True))
+
+
+class _LatticeCache:
+    def __init__(self):
+        self.lock = threading.RLock()
+        self.lattices = OrderedDict()  # key -> (VortexLattice, posed corners, bytes)
+        self.meshes = OrderedDict()  # (serial, mesh key) -> PanelSet
+        self.tokens = weakref.WeakKeyDictionary()  # aircraft -> _Token
+        self.serials = itertools.count(1)  # never reused: a new object never hits old keys
+        self.nbytes = 0
+        self.hits = 0
+        self.misses = 0
+
+    def clear(self) -> None:
+        with self.lock:
+            self.lattices.clear()
+            self.meshes.clear()
+            self.tokens = weakref.WeakKeyDictionary()
+            self.nbytes = 0
+            self.hits = self.misses = 0
+
+    def serial(self, aircraft) -> int:
+        tok = self.tokens.get(aircraft)
+        if tok is not None and tok.matches(aircraft):
+            return tok.serial
+        if tok is not None:  # changed since: its lattices can never hit again
+            self._drop(lambda key, s=tok.serial: key[0] == s)
+        tok = _Token(next(self.serials), aircraft)
+        self.tokens[aircraft] = tok
+        return tok.serial
+
+    def _drop(self, pred) -> None:
+        for key in [k for k in self.lattices if pred(k)]:
+            self.nbytes -= self.lattices.pop(key)[2]
+        for key in [k for k in self.meshes if pred(k)]:
+            del self.meshes[key]
+
+    def lattice(self, aircraft, mesh, wake, rho, mach, q):
+        """(VortexLattice posed at q, its posed corners (N, 4, 3)), cached."""
+        serial = self.serial(aircraft)
+        mkey = (serial, mesh if isinstance(mesh, str) else mesh_scales(mesh))
+        key = (*mkey, wake, mach, q.tobytes())
+        hit = self.lattices.get(key)
+        if hit is not None:
+            self.lattices.move_to_end(key)
+            self.hits += 1
+            return hit[0], hit[1]
+        self.misses += 1
+        panels = self.meshes.get(mkey)
+        if panels is None:
+            panels = aircraft.panels(mesh)
+            self.meshes[mkey] = panels
+            while len(self.meshes) > _MESH_CACHE_SIZE:
+                self.meshes.popitem(last=False)
+        else:
+            self.meshes.move_to_end(mkey)
+        vlm = VortexLattice(aircraft, mesh=mesh, wake=wake, rho=rho, mach=mach, panels=panels)
+        vlm.set_shape(q)
+        corners = np.empty((panels.n * 4, 3))
+        kin.transform_points(
+            panels.corners.reshape(-1, 3), np.repeat(panels.body, 4), vlm.tree.R, vlm.tree.t,
+            corners,
+        )  # fmt: skip
+        corners = corners.reshape(panels.n, 4, 3)
+        # the lattice's own buffers; the n x n ones are allocated here, the float32
+        # factors (mixed precision) on the first build
+        n = vlm.n
+        size = sum(v.nbytes for v in vars(vlm).values() if isinstance(v, np.ndarray))
+        size += 4 * n * n if n >= vlm.mixed_min_n else 0
+        if size <= LATTICE_CACHE_MAX_BYTES:
+            self.lattices[key] = (vlm, corners, size)
+            self.nbytes += size
+            while len(self.lattices) > LATTICE_CACHE_SIZE or self.nbytes > LATTICE_CACHE_MAX_BYTES:
+                self.nbytes -= self.lattices.popitem(last=False)[1][2]
+        return vlm, corners
+
+
+_CACHE = _LatticeCache()
+
+
+def clear_lattice_cache() -> None:
+    """Drop every mesh and lattice ``wind_tunnel`` keeps (and reset the counters)."""
+    _CACHE.clear()
+
+
+def lattice_cache_info() -> dict:
+    """``wind_tunnel``'s cache use: hits, misses, lattices and meshes kept, bytes,
+    and the bounds (max_lattices, max_bytes)."""
+    c = _CACHE
+    with c.lock:
+        return {
+            "hits": c.hits,
+            "misses": c.misses,
+            "lattices": len(c.lattices),
+            "meshes": len(c.meshes),
+            "bytes": c.nbytes,
+            "max_lattices": LATTICE_CACHE_SIZE,
+            "max_bytes": LATTICE_CACHE_MAX_BYTES,
+        }
 
 
 def wind_tunnel(
@@ -112,7 +273,8 @@ def wind_tunnel(
         wake: "freestream" or "body". mesh: preset or refinement factor.
         moment_ref: moment reference for Cl, Cm, Cn (body, m); default the
             aircraft's ``moment_ref_b``.
-        vlm: reuse a :class:`VortexLattice` (sweeps); its mesh/wake/mach win.
+        vlm: solve on this :class:`VortexLattice` (its mesh/wake/mach win)
+            instead of the module's lattice cache (see the module docstring).
     """
     from morphgym.aircraft.aircraft import Aircraft
 
@@ -123,57 +285,76 @@ def wind_tunnel(
     b = _finite("beta_deg", beta_deg, *BETA_RANGE_DEG, unit="deg")
     w_b = _vec3("rates_b", rates_b, unit="rad/s")
     q = aircraft.morph_vector(morph, name="morph")
-    p = aircraft.rate_vector(morph_rates, name="morph_rates")
+    # zero rates as None: the lattice then skips the morphing velocities (they are 0)
+    p = None if morph_rates is None else aircraft.rate_vector(morph_rates, name="morph_rates")
     mref = _vec3("moment_ref", aircraft.moment_ref_b if moment_ref is None else moment_ref, "m")
     rho = check_number("rho", rho, RHO_RANGE)
+    alpha, beta = math.radians(a), math.radians(b)
+    axes = wind_axes(alpha, beta)
+    V_b = V * axes[0]
     if vlm is None:
         mach = check_number("mach", mach, MACH_RANGE)
         if not isinstance(wake, str) or wake not in WAKES:
             raise ValueError(f"wake={wake!r}: not allowed; allowed: {', '.join(WAKES)}")
         mesh_scales(mesh)  # raises ValueError naming mesh
-        vlm = VortexLattice(aircraft, mesh=mesh, wake=wake, rho=rho, mach=mach)
+        with _CACHE.lock:  # a cached lattice is not safe to solve from two threads at once
+            vlm, corners = _CACHE.lattice(aircraft, mesh, wake, rho, mach, q)
+            vlm.rho = rho
+            loads = vlm.solve(V_b, w_b, q, p, rho=rho)
+            if vlm.n >= vlm.mixed_min_n and vlm._fac.dtype != np.float32:
+                # refinement failed and the factors fell back to double: a cold lattice
+                # would try single precision first, so the next hit must rebuild
+                vlm._d_mat = None
+        corners = corners.copy()
     else:
         if not isinstance(vlm, VortexLattice) or vlm.aircraft is not aircraft:
             raise ValueError(
                 f"vlm={vlm!r}: not allowed; allowed: None or a VortexLattice of this aircraft"
             )
         vlm.rho = rho
-    alpha, beta = math.radians(a), math.radians(b)
-    loads = vlm.solve(body_velocity(V, alpha, beta), w_b, q, p, rho=rho)
+        loads = vlm.solve(V_b, w_b, q, p, rho=rho)
+        ps = vlm.panels
+        corners = np.empty((ps.n * 4, 3))
+        kin.transform_points(
+            ps.corners.reshape(-1, 3), np.repeat(ps.body, 4), vlm.tree.R, vlm.tree.t, corners
+        )
+        corners = corners.reshape(ps.n, 4, 3)
     ref = aircraft.reference
     qd = 0.5 * vlm.rho * V * V
-    axes = wind_axes(alpha, beta)
-    Fw = axes @ loads.F_b
-    M_ref = loads.M_b - np.cross(mref, loads.F_b)
+    qS = qd * ref.S
+    F, M = loads.F_b, loads.M_b
+    Fw = axes @ F
+    fx, fy, fz = F.tolist()
+    rx, ry, rz = mref.tolist()
+    # moments about moment_ref: M - r x F
+    mx = float(M[0]) - (ry * fz - rz * fy)
+    my = float(M[1]) - (rz * fx - rx * fz)
+    mz = float(M[2]) - (rx * fy - ry * fx)
+    zw = axes[2]
+    CLp = (zw @ loads.F_planform.T).tolist()
     planforms = {}
     for k, name in enumerate(vlm.panels.planform_names):
-        Fk = loads.F_planform[k]
         planforms[name] = {
-            "F_b": Fk.copy(),
+            "F_b": loads.F_planform[k].copy(),
             "M_b": loads.M_planform[k].copy(),
-            "CL": float(-(axes[2] @ Fk) / (qd * ref.S)),
+            "CL": -CLp[k] / qS,
         }
-    ps = vlm.panels
-    corners = np.empty((ps.n * 4, 3))
-    kin.transform_points(
-        ps.corners.reshape(-1, 3), np.repeat(ps.body, 4), vlm.tree.R, vlm.tree.t, corners
-    )
     return WindTunnelResult(
         airspeed=V,
         alpha_deg=a,
         beta_deg=b,
         q_dyn=qd,
         morph=dict(zip(aircraft.morph_names, q.tolist(), strict=True)),
-        F_b=loads.F_b,
-        M_b=loads.M_b,
-        CL=float(-Fw[2] / (qd * ref.S)),
-        CD=float(-Fw[0] / (qd * ref.S)),
-        CY=float(Fw[1] / (qd * ref.S)),
-        Cl=float(M_ref[0] / (qd * ref.S * ref.b)),
-        Cm=float(M_ref[1] / (qd * ref.S * ref.c)),
-        Cn=float(M_ref[2] / (qd * ref.S * ref.b)),
+        F_b=F,
+        M_b=M,
+        CL=float(-Fw[2] / qS),
+        CD=float(-Fw[0] / qS),
+        CY=float(Fw[1] / qS),
+        Cl=mx / (qS * ref.b),
+        Cm=my / (qS * ref.c),
+        Cn=mz / (qS * ref.b),
         gamma=loads.gamma,
         dp=loads.dp,
-        corners=corners.reshape(ps.n, 4, 3),
+        corners=corners,
         planforms=planforms,
     )

@@ -24,6 +24,7 @@ allocation but the returned arrays. See ``bench/vlm.py`` for timings.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 from dataclasses import dataclass
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import LinAlgWarning
 from scipy.linalg.lapack import dgetrf, sgetrf
+from threadpoolctl import ThreadpoolController
 
 from morphgym.aero import kernels as K
 from morphgym.geometry import kinematics as kin
@@ -38,6 +40,24 @@ from morphgym.geometry import kinematics as kin
 WAKES = ("freestream", "body")
 _ZERO3 = np.zeros(3)  # never written; writable so that kernels see one array type
 _EMPTY2 = np.empty((0, 0))
+_BLAS = []  # [the BLAS libraries' threadpoolctl controller], made on first use
+
+
+def blas_threads(n_threads: int | None = 1):
+    """Context manager: BLAS/LAPACK calls inside use at most ``n_threads`` threads
+    (None: leave the process's setting); the previous setting is restored on exit.
+
+    The lattice's dense algebra (an LU factorization of a few hundred to a few
+    thousand unknowns) is too small for OpenBLAS threads to pay off: with its
+    default thread count the factorization of a 245-panel AIC took 3x longer
+    and the paper's 60 s turn 1.5x longer than with one thread (2-core machine;
+    README, Benchmarks). Costs about 25 us per use.
+    """
+    if n_threads is None:
+        return contextlib.nullcontext()
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController().select(user_api="blas"))
+    return _BLAS[0].limit(limits=n_threads)
 
 
 @dataclass
@@ -79,6 +99,9 @@ class VortexLattice:
         core_radius: vortex core radius, m (default 1e-4 b_ref).
         wake_tol: largest change of the wake direction (rad) for which the cached
             matrices are reused (default 0: rebuild on any change).
+        panels: the design-pose :class:`~morphgym.geometry.mesh.PanelSet` of
+            ``aircraft`` for ``mesh``, to share one mesh between lattices (it is
+            only read); None builds it.
 
     Attributes:
         mixed_min_n: from this many panels on (class default 1024) the AIC is
@@ -88,9 +111,12 @@ class VortexLattice:
             of a rebuild, but a solve at cached matrices costs a few O(N^2)
             sweeps more. Set it (before the first solve) to a huge number to
             always factor in double.
+        blas_threads: BLAS threads for the LU factorization (class default 1,
+            see :func:`blas_threads`; None keeps the process's setting).
     """
 
     mixed_min_n = 1024
+    blas_threads: int | None = 1
 
     def __init__(
         self,
@@ -101,6 +127,7 @@ class VortexLattice:
         mach: float = 0.0,
         core_radius: float | None = None,
         wake_tol: float = 0.0,
+        panels=None,
     ):
         if wake not in WAKES:
             raise ValueError(f"wake={wake!r}; allowed: {', '.join(WAKES)}")
@@ -108,7 +135,7 @@ class VortexLattice:
         self.wake = wake
         self.rho = _check_rho(rho)
         self.mach = _check_mach(mach)
-        self.panels = aircraft.panels(mesh)
+        self.panels = aircraft.panels(mesh) if panels is None else panels
         self.tree = aircraft.joint_tree()
         self.core = 1e-4 * aircraft.reference.b if core_radius is None else float(core_radius)
         if not (np.isfinite(self.core) and self.core > 0.0):
@@ -268,7 +295,8 @@ class VortexLattice:
         copy); the solve kernel solves with the transpose. Also fills the
         inverted 8 x 8 diagonal blocks for the blocked triangular solves.
         """
-        lu, self._piv, info = getrf(a.T, overwrite_a=1)
+        with blas_threads(self.blas_threads):
+            lu, self._piv, info = getrf(a.T, overwrite_a=1)
         if info < 0:
             raise RuntimeError(f"LAPACK getrf: illegal argument {-info}")
         if not np.may_share_memory(lu, a):  # the LAPACK wrapper copied: keep its result
