@@ -21,6 +21,24 @@ from morphgym.sim import Envelope, History, Simulator, State
 
 __version__ = "0.1.0"
 
+ENV_ID = "MorphingGullWing-v0"
+
+
+def _register_envs() -> None:
+    """Register the Gymnasium environment (the env module is imported by gym.make only)."""
+    import gymnasium
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="morphgym.envs.gull_wing:MorphingGullWingEnv",
+            max_episode_steps=1500,  # 30 s at 50 Hz, the env's own default time limit
+            reward_threshold=1200.0,  # a mean of 0.8 of the best per-step reward
+        )
+
+
+_register_envs()
+
 __all__ = [
     "AeroLoads",
     "Aircraft",

@@ -1,0 +1,107 @@
+"""The env's per-step arithmetic in one compiled call (observation and tracking errors).
+
+Kept apart from the physics: it reads the simulator's state vector (layout of
+``morphgym.dynamics.eom.Layout``: R_e 0:3, quat_eb 3:7, V_b 7:10, omega_b
+10:13, q, p, thrust) and writes the normalised observation and the flight
+quantities the reward and the termination checks need.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# observation scales (divisors); see the env docstring's observation table
+S_AIRSPEED = 10.0  # m/s
+S_ANGLE = 0.35  # rad (20 deg)
+S_P = 2.0  # rad/s
+S_QR = 1.0  # rad/s
+S_RREF = 0.2  # rad/s
+S_ALT = 50.0  # m
+S_CLIMB = 10.0  # m/s
+S_MORPH_RATE = 5.0  # rad/s
+OBS_CLIP = 10.0
+N_FLIGHT = 15  # observation entries before the morph block
+
+# aux entries
+AUX = ("airspeed", "alpha", "beta", "roll", "pitch", "heading", "heading_error",
+       "altitude_error", "climb_rate", "morph_velocity_ratio", "p_sq_mean")  # fmt: skip
+
+
+@njit(cache=True)
+def observe_into(y, n, V_ref, h_ref, psi_ref, r_ref, wind_e, q_mid, q_half, lever, tmax,
+                 prev_a, obs, aux):  # fmt: skip
+    """Fill obs (15 + 2n + 1 + n_act,) float32 and aux (11,) float64 from state y."""
+    w, x, yy, z = y[3], y[4], y[5], y[6]
+    c00 = 1 - 2 * (yy * yy + z * z)
+    c01 = 2 * (x * yy - w * z)
+    c02 = 2 * (x * z + w * yy)
+    c10 = 2 * (x * yy + w * z)
+    c11 = 1 - 2 * (x * x + z * z)
+    c12 = 2 * (yy * z - w * x)
+    c20 = 2 * (x * z - w * yy)
+    c21 = 2 * (yy * z + w * x)
+    c22 = 1 - 2 * (x * x + yy * yy)
+    u, v, ww = y[7], y[8], y[9]
+    # air-relative velocity in body axes: V_b - C_eb^T wind_e
+    ua = u - (c00 * wind_e[0] + c10 * wind_e[1] + c20 * wind_e[2])
+    va = v - (c01 * wind_e[0] + c11 * wind_e[1] + c21 * wind_e[2])
+    wa = ww - (c02 * wind_e[0] + c12 * wind_e[1] + c22 * wind_e[2])
+    V = math.sqrt(ua * ua + va * va + wa * wa)
+    alpha = math.atan2(wa, ua)
+    beta = math.asin(min(1.0, max(-1.0, va / V))) if V > 0 else 0.0
+    roll = math.atan2(c21, c22)
+    pitch = -math.asin(min(1.0, max(-1.0, c20)))
+    yaw = math.atan2(c10, c00)
+    climb = -(c20 * u + c21 * v + c22 * ww)
+    e = psi_ref - yaw
+    e = (e + math.pi) % (2.0 * math.pi) - math.pi
+    dh = -y[2] - h_ref
+    obs[0] = (V - V_ref) / S_AIRSPEED
+    obs[1] = alpha / S_ANGLE
+    obs[2] = beta / S_ANGLE
+    obs[3] = y[10] / S_P
+    obs[4] = y[11] / S_QR
+    obs[5] = y[12] / S_QR
+    obs[6] = math.sin(roll)
+    obs[7] = math.cos(roll)
+    obs[8] = math.sin(pitch)
+    obs[9] = math.cos(pitch)
+    obs[10] = math.sin(e)
+    obs[11] = math.cos(e)
+    obs[12] = r_ref / S_RREF
+    obs[13] = dh / S_ALT
+    obs[14] = climb / S_CLIMB
+    ratio = 0.0
+    psq = 0.0
+    for i in range(n):
+        qi = y[13 + i]
+        pi_ = y[13 + n + i]
+        obs[N_FLIGHT + i] = (qi - q_mid[i]) / q_half[i]
+        obs[N_FLIGHT + n + i] = pi_ / S_MORPH_RATE
+        r = abs(pi_) * lever[i]
+        if r > ratio:
+            ratio = r
+        psq += pi_ * pi_
+    obs[N_FLIGHT + 2 * n] = y[13 + 2 * n] / tmax
+    k0 = N_FLIGHT + 2 * n + 1
+    for i in range(prev_a.shape[0]):
+        obs[k0 + i] = prev_a[i]
+    for i in range(obs.shape[0]):
+        if obs[i] > OBS_CLIP:
+            obs[i] = OBS_CLIP
+        elif obs[i] < -OBS_CLIP:
+            obs[i] = -OBS_CLIP
+    aux[0] = V
+    aux[1] = alpha
+    aux[2] = beta
+    aux[3] = roll
+    aux[4] = pitch
+    aux[5] = yaw
+    aux[6] = e
+    aux[7] = dh
+    aux[8] = climb
+    aux[9] = ratio / V if V > 0 else np.inf
+    aux[10] = psq / n

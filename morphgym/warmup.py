@@ -1,0 +1,191 @@
+"""Compile morphgym's numba kernels ahead of use: ``python -m morphgym.warmup``.
+
+The kernels are ``@njit(cache=True)``: the first process on a machine (or after
+the code changed) compiles them, which takes a minute or so, and every later
+process loads them from numba's cache in about a second. :func:`ensure_compiled`
+(called when an environment is built) does that first compile with a one-line
+notice and its progress, and holds a file lock while it does, so that workers
+started together on a cold cache (``SubprocVecEnv``, ``AsyncVectorEnv``) compile
+once: the others wait for the lock, then load the cache. A stamp file marks a
+warm cache for this code version (it names the package sources' sizes and
+modification times, which is also what numba's cache checks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import os
+import sys
+import time
+from pathlib import Path
+
+_done = False
+_running = False
+
+
+def _package_dir() -> Path:
+    return Path(__file__).resolve().parent
+
+
+def _stamp_dir() -> Path:
+    """Where the stamp and the lock live: beside numba's cache."""
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if env:
+        return Path(env)
+    d = _package_dir() / "__pycache__"
+    try:
+        d.mkdir(exist_ok=True)
+        probe = d / ".morphgym-write-probe"
+        probe.touch()
+        probe.unlink()
+        return d
+    except OSError:
+        return Path.home() / ".cache" / "morphgym"
+
+
+def code_key() -> str:
+    """A hash of the versions and of every package source's size and mtime."""
+    import numba
+    import numpy
+
+    h = hashlib.sha256()
+    h.update(f"{sys.version}|{numba.__version__}|{numpy.__version__}".encode())
+    root = _package_dir()
+    for p in sorted(root.rglob("*.py")):
+        st = p.stat()
+        h.update(f"{p.relative_to(root)}|{st.st_size}|{st.st_mtime_ns}".encode())
+    return h.hexdigest()[:16]
+
+
+def stamp_path() -> Path:
+    return _stamp_dir() / f"morphgym-warm-{code_key()}"
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as fh:
+        try:
+            import fcntl
+        except ImportError:  # no POSIX locks (Windows): compile without coordination
+            yield
+            return
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def _stages():
+    """The work that compiles every kernel the environment and the simulator use."""
+
+    def tunnel():
+        import morphgym
+
+        ac = morphgym.load_aircraft("gull_wing")
+        morphgym.wind_tunnel(ac, airspeed=90.0, alpha_deg=2.0, mesh="coarse")
+
+    def trim():
+        import morphgym
+
+        ac = morphgym.load_aircraft("gull_wing")
+        morphgym.trim(ac, 90.0, mesh="coarse")
+
+    def env():
+        import numpy as np
+
+        from morphgym.envs.gull_wing import MorphingGullWingEnv
+
+        for kw in ({}, {"task": "hold", "actuation": "antisymmetric"}):
+            e = MorphingGullWingEnv(**kw)
+            e.reset(seed=0)
+            rng = np.random.default_rng(0)
+            for k in range(6):
+                a = (
+                    np.zeros(e.action_space.shape)
+                    if k < 2
+                    else rng.uniform(-0.3, 0.3, 5)[: e.action_space.shape[0]]
+                )
+                _, _, term, trunc, _ = e.step(a.astype(np.float32))
+                if term or trunc:
+                    e.reset()
+
+    def exact():
+        import morphgym
+
+        ac = morphgym.load_aircraft("gull_wing")
+        tr = morphgym.trim(ac, 90.0, mesh="coarse")
+        sim = morphgym.Simulator(ac, mesh="coarse", integrator="rkm")
+        cmd = dict(tr.commands, gull_left=tr.commands["gull_left"] - 0.1)
+        sim.step(tr.state, cmd, 0.02)
+
+    return [("lattice", tunnel), ("trim", trim), ("environment", env), ("exact path", exact)]
+
+
+def ensure_compiled(quiet: bool = False, stages=None, stream=None) -> bool:
+    """Make sure the kernels are compiled and cached; True if this call compiled them.
+
+    Cheap once warm (a stamp lookup). ``stages``: [(name, callable)] to run instead
+    of the default workload (tests use it).
+    """
+    global _done, _running
+    if _done or _running:
+        return False
+    stamp = stamp_path()
+    if stamp.exists():
+        _done = True
+        return False
+    out = sys.stderr if stream is None else stream
+    lock = stamp.parent / "morphgym-warm.lock"
+    t0 = time.perf_counter()
+    with _file_lock(lock):
+        if stamp.exists():  # another process compiled while this one waited
+            _done = True
+            return False
+        stages = _stages() if stages is None else stages
+        if not quiet:
+            out.write(
+                "morphgym: compiling numba kernels, first run only (about a minute; "
+                "`python -m morphgym.warmup` does it ahead):"
+            )
+            out.flush()
+        _running = True
+        try:
+            for i, (name, fn) in enumerate(stages):
+                if not quiet:
+                    out.write(f" [{i + 1}/{len(stages)}] {name}")
+                    out.flush()
+                fn()
+        finally:
+            _running = False
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        tmp = stamp.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(f"{time.time()}\n")
+        tmp.replace(stamp)
+        if not quiet:
+            out.write(f" ... done in {time.perf_counter() - t0:.0f} s\n")
+            out.flush()
+    _done = True
+    return True
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--force", action="store_true", help="run the workload even if warm")
+    args = ap.parse_args(argv)
+    if args.force:
+        stamp = stamp_path()
+        if stamp.exists():
+            stamp.unlink()
+    t0 = time.perf_counter()
+    did = ensure_compiled()
+    dt = time.perf_counter() - t0
+    print(f"morphgym: kernels {'compiled' if did else 'already compiled'} ({dt:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

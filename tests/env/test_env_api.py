@@ -1,0 +1,284 @@
+"""MorphingGullWing-v0 against Gymnasium's and SB3's conventions (DESIGN.md section 9)."""
+
+import math
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import morphgym
+from morphgym.envs import MorphingGullWingEnv
+from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile
+
+
+def make(**kw):
+    return gym.make("MorphingGullWing-v0", **kw)
+
+
+def test_registered_with_limits():
+    spec = gym.spec("MorphingGullWing-v0")
+    assert spec.max_episode_steps == 1500
+    assert spec.reward_threshold is not None
+    assert spec.entry_point == "morphgym.envs.gull_wing:MorphingGullWingEnv"
+
+
+def test_module_path_id_registers_without_import():
+    code = (
+        "import gymnasium as gym, sys\n"
+        "assert 'morphgym' not in sys.modules\n"
+        "env = gym.make('morphgym:MorphingGullWing-v0')\n"
+        "print(type(env.unwrapped).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "MorphingGullWingEnv" in out.stdout
+
+
+def test_physics_core_imports_no_gymnasium():
+    # morphgym/__init__ registers the env (lazily: the env module is imported by gym.make);
+    # the physics modules themselves never import gymnasium
+    root = morphgym.__path__[0]
+    for mod in ("sim", "dynamics/eom", "dynamics/fast", "aero/vlm", "analysis/trim"):
+        with open(f"{root}/{mod}.py") as fh:
+            src = fh.read()
+        assert "import gymnasium" not in src and "from gymnasium" not in src, mod
+    assert "morphgym.envs.gull_wing" in gym.spec("MorphingGullWing-v0").entry_point
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, {"observation": "dict", "actuation": "antisymmetric"}, {"task": "hold"}],
+    ids=["default", "dict-antisymmetric", "hold"],
+)
+def test_gymnasium_and_sb3_check_env_without_warnings(kw):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(make(**kw).unwrapped)
+        sb3_check_env(make(**kw).unwrapped)
+
+
+def test_spaces_and_observation_dtype():
+    env = make()
+    assert env.action_space == gym.spaces.Box(-1, 1, (5,), np.float32)
+    obs, info = env.reset(seed=3)
+    assert obs.dtype == np.float32 and obs.shape == (29,)
+    assert env.observation_space.contains(obs)
+    env2 = make(actuation="antisymmetric", observation="dict")
+    assert env2.action_space.shape == (4,)
+    o2, _ = env2.reset(seed=3)
+    assert set(o2) == {"flight", "rates", "attitude", "tracking", "morph", "thrust", "prev_action"}
+    assert env2.observation_space.contains(o2)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("actuation", ["independent", "antisymmetric"])
+def test_non_finite_action_names_the_channel(bad, actuation):
+    env = make(actuation=actuation)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, np.float32)
+    a[2] = bad
+    name = env.unwrapped.action_names[2]
+    with pytest.raises(ValueError, match=name):
+        env.step(a)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(7, np.float32))
+
+
+def test_out_of_range_actions_are_clipped():
+    e1, e2 = make(), make()
+    e1.reset(seed=5)
+    e2.reset(seed=5)
+    o1, r1, *_ = e1.step(np.array([3.0, -7.0, 2.0, -2.0, 9.0], np.float32))
+    o2, r2, *_ = e2.step(np.array([1.0, -1.0, 1.0, -1.0, 1.0], np.float32))
+    assert np.array_equal(o1, o2) and r1 == r2
+
+
+def test_commands_follow_the_documented_scaling():
+    env = make()
+    env.reset(seed=0)
+    u = env.unwrapped
+    a = np.array([0.1, -0.2, 0.3, -0.4, 0.5], np.float32)
+    *_, info = env.step(a)
+    q0, thr0 = u._q_trim, u._thr_trim
+    names = u.ac.morph_names
+    cmd = info["commands"]
+    a64 = a.astype(float)
+    assert cmd[names.index("gull_left")] == pytest.approx(q0[0] + 1.0 * a64[0])
+    assert cmd[names.index("gull_right")] == pytest.approx(q0[1] + 1.0 * a64[1])
+    assert cmd[names.index("ruddervon_left")] == pytest.approx(q0[2] + 0.4 * a64[2])
+    assert cmd[names.index("ruddervon_right")] == pytest.approx(q0[3] + 0.4 * a64[3])
+    assert cmd[-1] == pytest.approx(thr0 + a64[4])
+
+
+def test_antisymmetric_positive_is_the_right_turn_sense():
+    """Positive antisymmetric action: right wing toward the inverted gull (negative),
+    left toward the seagull (positive), about the symmetric trim."""
+    env = make(actuation="antisymmetric")
+    env.reset(seed=0)
+    u = env.unwrapped
+    names = u.ac.morph_names
+    *_, info = env.step(np.array([0.2, 0.0, 0.0, 0.0], np.float32))
+    gl = info["commands"][names.index("gull_left")]
+    gr = info["commands"][names.index("gull_right")]
+    g0 = u._q_trim[names.index("gull_left")]
+    assert gr == pytest.approx(g0 - 0.2) and gl == pytest.approx(g0 + 0.2)
+
+
+def test_reward_terms_sum_to_reward_exactly():
+    env = make(reward_weights={"morph_energy": 0.05, "termination": 5.0})
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    seen = 0
+    for _ in range(150):
+        _, r, te, tr, info = env.step(rng.uniform(-0.5, 0.5, 5).astype(np.float32))
+        terms = info["reward_terms"]
+        assert tuple(terms) == REWARD_TERMS
+        s = 0.0
+        for k in REWARD_TERMS:
+            s += terms[k]
+        assert r == s
+        assert r == sum(terms.values())
+        seen += terms["control_rate"] != 0.0
+        if te or tr:
+            env.reset()
+    assert seen > 0
+
+
+def test_step_info_carries_the_evaluation_quantities():
+    env = make()
+    env.reset(seed=2)
+    *_, info = env.step(np.full(5, 0.3, np.float32))
+    for k in ("psi_ref", "heading_error", "altitude_error", "airspeed_error", "alpha", "beta",
+              "airspeed", "morph_velocity_ratio", "peak_morph_velocity_ratio"):  # fmt: skip
+        assert np.isfinite(info[k]), k
+    for k in ("M1", "M2", "M3", "M4", "F1", "F2", "F3", "F4", "F_aero_b", "M_aero_b"):
+        assert np.asarray(info[k]).shape == (3,) and np.all(np.isfinite(info[k])), k
+    # the wings move: the morphing moment M4 is not zero and the validity ratio is positive
+    assert np.linalg.norm(info["M4"]) > 0 and info["morph_velocity_ratio"] > 0
+    assert info["termination"] is None
+
+
+def test_history_is_a_plottable_history(tmp_path):
+    env = make()
+    env.reset(seed=4)
+    for _ in range(25):
+        env.step(np.array([0.2, -0.2, 0.0, 0.0, 0.0], np.float32))
+    hist = env.unwrapped.history()
+    assert isinstance(hist, morphgym.History)
+    assert hist.t.shape == (26,) and hist.M4.shape == (26, 3)
+    assert np.allclose(np.diff(hist.t), 0.02)
+    fig = hist.plot(tmp_path / "h.png")
+    assert (tmp_path / "h.png").stat().st_size > 1000
+    del fig
+
+
+def test_reset_options_fix_the_draws():
+    env = make()
+    _, info = env.reset(seed=0, options={"heading_change_deg": -45.0})
+    assert info["heading_change"] == pytest.approx(math.radians(-45.0))
+    assert info["heading_target"] == pytest.approx(info["psi_ref"] - math.radians(45.0))
+    st = morphgym.State.flight(env.unwrapped.ac, 90.0, euler_deg=(0, 0, 30), R_e=(0, 0, -200))
+    st.q_cmd[:] = env.unwrapped._q_trim
+    st.q[:] = env.unwrapped._q_trim
+    o, info = env.reset(seed=0, options={"initial_state": st})
+    assert info["altitude_ref"] == 200.0
+    assert info["psi_ref"] == pytest.approx(math.radians(30.0))
+    with pytest.raises(ValueError, match="turbulence_seed"):
+        env.reset(options={"turbulence_seed": -1})
+    with pytest.raises(ValueError, match="unknown"):
+        env.reset(options={"wind": 3})
+    e = make(task="hold")
+    _, i1 = e.reset(seed=0, options={"turbulence_seed": 7})
+    _, i2 = e.reset(seed=1, options={"turbulence_seed": 7})
+    assert i1["turbulence_seed"] == i2["turbulence_seed"] == 7
+
+
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        ({"model": "stiff"}, "model"),
+        ({"actuation": "roll"}, "actuation"),
+        ({"task": "loop"}, "task"),
+        ({"mesh": "tiny"}, "mesh"),
+        ({"integrator": "euler"}, "integrator"),
+        ({"substeps": 0}, "substeps"),
+        ({"substeps": 1.5}, "substeps"),
+        ({"control_hz": -5}, "control_hz"),
+        ({"episode_s": 0}, "episode_s"),
+        ({"heading_change_deg": (90, 30)}, "heading_change_deg"),
+        ({"heading_change_deg": (30, 179)}, "heading_change_deg"),
+        ({"turn_rate_deg_s": 0}, "turn_rate_deg_s"),
+        ({"airspeed_range": (5, 90)}, "airspeed_range"),
+        ({"altitude_range": (200, "a")}, "altitude_range"),
+        ({"actuator_omega": -1}, "actuator_omega"),
+        ({"actuator_omega_range": (0, 10)}, "actuator_omega_range"),
+        ({"mass_scale_range": (0.1, 1.0)}, "mass_scale_range"),
+        ({"inertia_scale_range": (1.0, 3.0)}, "inertia_scale_range"),
+        ({"wind_e": (1, 2)}, "wind_e"),
+        ({"turbulence": "hurricane"}, "turbulence"),
+        ({"sensor_noise": -0.1}, "sensor_noise"),
+        ({"reward_weights": {"speed": 1.0}}, "reward_weights"),
+        ({"reward_weights": {"heading": -1.0}}, "reward_weights"),
+        ({"observation": "image"}, "observation"),
+        ({"step_diagnostics": 1}, "step_diagnostics"),
+        ({"render_mode": "ascii"}, "render_mode"),
+        ({"max_roll_deg": 0}, "max_roll_deg"),
+        ({"aircraft": 3}, "aircraft"),
+        ({"perturbation_scale": math.nan}, "perturbation_scale"),
+    ],
+)
+def test_invalid_kwargs_name_themselves(kw, name):
+    with pytest.raises(ValueError, match=name):
+        MorphingGullWingEnv(**kw)
+
+
+def test_pickle_round_trip_continues_bit_for_bit():
+    env = MorphingGullWingEnv()
+    env.reset(seed=11)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        env.step(rng.uniform(-0.3, 0.3, 5).astype(np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(20):
+        a = rng.uniform(-0.3, 0.3, 5).astype(np.float32)
+        o1, r1, *_ = env.step(a)
+        o2, r2, *_ = clone.step(a)
+        assert np.array_equal(o1, o2) and r1 == r2
+    # a registered env survives the round trip through gym.make's wrappers too
+    w = pickle.loads(pickle.dumps(make()))
+    w.reset(seed=0)
+
+
+def test_heading_profile_is_rate_and_acceleration_limited():
+    p = HeadingProfile(0.3, math.radians(-100), math.radians(6), math.radians(3), 1.0)
+    t = np.arange(0, 30, 0.01)
+    psi = np.array([p.at(x)[0] for x in t])
+    r = np.array([p.at(x)[1] for x in t])
+    assert psi[0] == 0.3 and psi[-1] == pytest.approx(p.target, abs=1e-12)
+    assert np.max(np.abs(r)) <= math.radians(6) + 1e-12
+    # the rate is the derivative of the heading and changes at most at accel
+    assert np.allclose(np.gradient(psi, t)[5:-5], r[5:-5], atol=2e-3)
+    assert np.max(np.abs(np.diff(r))) <= math.radians(3) * 0.01 + 1e-12
+    assert p.duration == pytest.approx(HeadingProfile.duration_of(p.change, p.r, p.a))
+
+
+def test_episode_end_sets_is_success_and_time_limit_truncates():
+    env = make(episode_s=1.0, max_episode_steps=50, task="hold", turbulence="none",
+               success_hold_s=0.5)  # fmt: skip
+    env.reset(seed=0)
+    n = 0
+    while True:
+        _, _, te, tr, info = env.step(np.zeros(5, np.float32))
+        n += 1
+        if te or tr:
+            break
+        assert "is_success" not in info
+    assert n == 50 and tr and not te
+    assert info["is_success"] is True

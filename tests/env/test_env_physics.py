@@ -1,0 +1,121 @@
+"""The env on the physics core: wind fed per step, determinism, the trim hold, the stress run."""
+
+import time
+import zlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import morphgym
+from morphgym.envs.gull_wing import set_wind
+
+
+def make(**kw):
+    return gym.make("MorphingGullWing-v0", **kw)
+
+
+def test_set_wind_equals_a_simulator_built_with_that_wind():
+    ac = morphgym.load_aircraft("gull_wing")
+    tr = morphgym.trim(ac, 90.0, mesh="coarse")
+    w = np.array([3.0, -2.0, 1.5])
+    cmd = np.concatenate((tr.state.q_cmd + np.array([0.05, -0.05, 0.02, 0.0]), [0.3]))
+    ref = morphgym.Simulator(ac, mesh="coarse", integrator="rk4", dt=0.01, wind_e=tuple(w))
+    sim = morphgym.Simulator(ac, mesh="coarse", integrator="rk4", dt=0.01)
+    set_wind(sim, w)
+    s_ref, s = tr.state, tr.state
+    for _ in range(5):
+        s_ref = ref.step(s_ref, cmd, 0.02)
+        s = sim.step(s, cmd, 0.02)
+    assert np.array_equal(s.vector(), s_ref.vector())
+    # and it is not a no-op
+    s0 = morphgym.Simulator(ac, mesh="coarse", integrator="rk4", dt=0.01).step(tr.state, cmd, 0.02)
+    assert not np.array_equal(s0.vector(), sim.step(tr.state, cmd, 0.02).vector())
+
+
+def _rollout(env, n, seed):
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    rewards = []
+    resets = 0
+    for k in range(n):
+        # a mix of smooth and jumpy actions so that shapes move and hold
+        a = rng.uniform(-0.4, 0.4, env.action_space.shape) if k % 7 else np.zeros(5)
+        obs, r, te, tr, _ = env.step(a.astype(np.float32))
+        out.append(obs)
+        rewards.append(r)
+        if te or tr:
+            obs, _ = env.reset()
+            out.append(obs)
+            resets += 1
+    return np.array(out), np.array(rewards), resets
+
+
+def test_same_seed_gives_bit_identical_rollouts_across_resets():
+    kw = {"episode_s": 4.0, "max_episode_steps": 200, "task": "hold", "success_hold_s": 2.0}
+    o1, r1, n1 = _rollout(make(**kw), 1000, 123)
+    o2, r2, n2 = _rollout(make(**kw), 1000, 123)
+    assert n1 >= 4  # the rollout crossed several resets
+    assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+    o3, _, _ = _rollout(make(**kw), 50, 124)
+    assert not np.array_equal(o1[:10], o3[:10])
+
+
+def test_trim_hold_stays_in_the_envelope_for_30_s_in_still_air():
+    env = make(task="hold", turbulence="none", perturbation_scale=0.0)
+    env.reset(seed=0)
+    n = 0
+    while True:
+        _, _, te, tr, info = env.step(np.zeros(5, np.float32))  # zero action = trim commands
+        n += 1
+        assert not te, info.get("termination_detail")
+        if tr:
+            break
+    assert n == 1500 and info["t"] == pytest.approx(30.0)
+    assert info["is_success"] is True
+    assert abs(info["altitude_error"]) < 1.0 and abs(info["airspeed_error"]) < 0.5
+
+
+def _extreme(kind, k, rng, n):
+    if kind == "random":
+        return rng.uniform(-1, 1, n)
+    if kind == "plus":
+        return np.ones(n)
+    if kind == "minus":
+        return -np.ones(n)
+    if kind == "alternating":
+        return np.ones(n) * (1 if k % 2 else -1)
+    # bang-bang: channel i at +-1, switched every 5 (i + 1) steps
+    return np.where((k // (5 + np.arange(n) * 5)) % 2, 1.0, -1.0)
+
+
+@pytest.mark.parametrize("model", ["full", "inertia_only", "rigid"])
+@pytest.mark.parametrize("actuation", ["independent", "antisymmetric"])
+def test_stress_random_and_extreme_actions_stay_finite(model, actuation):
+    """20,000 steps over the six (model, actuation) cases: 3,334 each, kinds in turn."""
+    env = make(model=model, actuation=actuation, step_diagnostics=False,
+               max_episode_steps=400, episode_s=8.0, success_hold_s=1.0)  # fmt: skip
+    rng = np.random.default_rng(zlib.crc32(f"{model}{actuation}".encode()))
+    n = env.action_space.shape[0]
+    kinds = ["random", "plus", "minus", "alternating", "bangbang"]
+    env.reset(seed=1)
+    reasons = {}
+    kind_i, k_ep = 0, 0
+    t0 = time.perf_counter()
+    for step in range(3334):
+        a = _extreme(kinds[kind_i], k_ep, rng, n).astype(np.float32)
+        obs, r, te, tr, info = env.step(a)
+        k_ep += 1
+        assert np.all(np.isfinite(obs)) and np.isfinite(r), (step, kinds[kind_i])
+        assert env.observation_space.contains(obs)
+        if te:
+            assert info["termination"] and info["termination_detail"], info
+            reasons[info["termination"]] = reasons.get(info["termination"], 0) + 1
+        if te or tr:
+            assert "is_success" in info
+            env.reset()
+            kind_i = (kind_i + 1) % len(kinds)
+            k_ep = 0
+    print(f"\n{model}/{actuation}: {time.perf_counter() - t0:.1f} s, terminations {reasons}")
+    assert reasons  # extreme actions do leave the envelope, and say why
