@@ -33,11 +33,10 @@ lint: $(STAMP)
 test: $(STAMP) lint
 	$(PY) -m pytest tests
 
+# no thread variables: the benchmarks measure what a user gets with the defaults
 bench: $(VENV)/.installed-bench
-	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 \
-		$(PY) bench/vlm.py --json $(OUT)/bench_vlm.json
-	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 \
-		$(PY) bench/sim.py --json $(OUT)/bench_sim.json
+	$(PY) bench/vlm.py --json $(OUT)/bench_vlm.json
+	$(PY) bench/sim.py --json $(OUT)/bench_sim.json
 
 clean:
 	rm -rf $(VENV) $(OUT) build *.egg-info

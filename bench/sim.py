@@ -13,7 +13,9 @@
    microseconds per call with the shape held and with both gulls following a
    slow sine (the wings always moving).
 
-Single-threaded (BLAS and numba threads pinned to 1). JSON keys:
+No thread settings: the figures are those a user gets with the BLAS defaults
+(the lattice limits its own LU factorizations to one BLAS thread,
+``VortexLattice.blas_threads``). JSON keys:
 paper_turn_wall_s, paper_turn_steps, paper_turn_rejected, paper_turn_evals,
 paper_turn_vlm_builds, rk4_coarse_realtime_factor, rk4_coarse_basis_builds,
 step_held_us, step_moving_us, ...
@@ -21,19 +23,15 @@ step_held_us, step_moving_us, ...
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
+import time
 
-for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(_v, "1")
-
-import argparse  # noqa: E402
-import json  # noqa: E402
-import time  # noqa: E402
-
-import morphgym  # noqa: E402
-from morphgym.analysis.trim import trim  # noqa: E402
-from morphgym.paper import ramp  # noqa: E402
-from morphgym.sim import Simulator  # noqa: E402
+import morphgym
+from morphgym.analysis.trim import trim
+from morphgym.paper import ramp
+from morphgym.sim import Simulator
 
 
 def asymmetric_run(sim, ac, t_end, dt_out, t_morph=15.0):

@@ -13,43 +13,51 @@ and 100 x 8 panels per semispan (240 and 1600 panels). Timed with
 (c) cached re-solve: same shape and wake direction (airspeed scaled by powers
     of two, exactly), new airspeed magnitude and body rates: right-hand side,
     back-substitution and loads only;
-(d) AeroSandbox's ``VortexLatticeMethod`` (construction + ``run()``) on the
-    same wing and mesh, trailing legs along the freestream, when importable:
-    its CL is checked against ours and the speed ratio printed.
+(d) the public call ``wind_tunnel(aircraft, airspeed, alpha_deg,
+    wake="freestream")``, a new angle of attack each call (so a new wake
+    direction: AIC, LU and induced velocities rebuilt), with its mesh and
+    posed lattice from wind_tunnel's cache (same shape), everything included:
+    argument checks, coefficients, per-planform loads, posed corners;
+(e) the same public call with ``wake="body"`` in an alpha sweep at one shape
+    (the factored lattice reused: a cached re-solve plus the call's overhead);
+(f) AeroSandbox's ``VortexLatticeMethod`` (construction + ``run()``) on the
+    same wing and mesh, trailing legs along the freestream, when importable,
+    at the process defaults and on one BLAS thread (threadpoolctl; BLAS threads
+    cost it up to several times on this machine): its CL is checked against
+    ours, and the speed ratios of (a) and (d) against the faster of its two
+    settings printed (and of (d) against its defaults).
 
 The measurements run in R interleaved rounds (ours, then AeroSandbox, per mesh)
 and each figure is the best (and the median) over all rounds, so that a burst
-of load from other processes does not bias the ratio. Single-threaded: the
-BLAS/OpenMP/numba thread counts are set to 1 before numpy is imported. With
-``--json FILE`` the figures are written to FILE (speedup keys null without
+of load from other processes does not bias the ratio. No thread settings: the
+process runs with the BLAS/OpenMP defaults a user gets (morphgym's solver limits
+its own LU factorization to one BLAS thread, ``VortexLattice.blas_threads``).
+With ``--json FILE`` the figures are written to FILE (speedup keys null without
 AeroSandbox).
 """
 
 from __future__ import annotations
 
-import os
+import argparse
+import json
+import math
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ[_var] = "1"
-
-import argparse  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-import platform  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scipy.linalg.lapack import dgetrf, sgetrf  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
 
 from morphgym import Aircraft, VortexLattice  # noqa: E402
 from morphgym.aero import kernels as K  # noqa: E402
-from morphgym.aero.tunnel import body_velocity, wind_tunnel  # noqa: E402
+from morphgym.aero.tunnel import body_velocity, lattice_cache_info, wind_tunnel  # noqa: E402
+from morphgym.aero.vlm import blas_threads  # noqa: E402
 
 SPAN, CHORD = 8.0, 1.0
 AIRSPEED = 30.0
@@ -89,7 +97,9 @@ class Ours:
         self.CL = res.CL
         self.CL_body = wind_tunnel(self.ac, airspeed=AIRSPEED, alpha_deg=ALPHA_DEG, wake="body").CL
         self.mixed = self.n >= self.vl.mixed_min_n
-        self.t = {k: [] for k in ("full", "aic", "lu", "copy", "induced", "cached")}
+        self.t = {
+            k: [] for k in ("full", "aic", "lu", "copy", "induced", "cached", "public", "body")
+        }
         self.k = 0
 
     def round(self, reps: dict) -> None:
@@ -118,16 +128,18 @@ class Ours:
         buf = np.empty(a0.shape, dtype=np.float32 if self.mixed else np.float64)
 
         def lu():
-            if self.mixed:
-                K.aic_to_single(a0, buf)
-                sgetrf(buf.T, overwrite_a=1)
-            else:
-                buf[:] = a0
-                dgetrf(buf.T, overwrite_a=1)
+            with blas_threads(vl.blas_threads):  # as the solver factors
+                if self.mixed:
+                    K.aic_to_single(a0, buf)
+                    sgetrf(buf.T, overwrite_a=1)
+                else:
+                    buf[:] = a0
+                    dgetrf(buf.T, overwrite_a=1)
 
         def copy():
-            if not self.mixed:
-                buf[:] = a0
+            with blas_threads(vl.blas_threads):
+                if not self.mixed:
+                    buf[:] = a0
 
         self.t["lu"] += samples(lu, reps["aic"])
         self.t["copy"] += samples(copy, reps["aic"])
@@ -156,6 +168,32 @@ class Ours:
         self.t["cached"] += samples(cached, reps["cached"], warmup=3)
         assert vl.n_matrix_builds == b0, "cached re-solve rebuilt the matrices"
 
+        # (d) the public call, new wake direction each call (mesh and pose from the cache)
+        ac = self.ac
+
+        def public():
+            self.k += 1
+            wind_tunnel(
+                ac,
+                airspeed=AIRSPEED,
+                alpha_deg=ALPHA_DEG + 1e-3 * (self.k % 101),
+                wake="freestream",
+            )
+
+        i0 = lattice_cache_info()
+        self.t["public"] += samples(public, reps["full"], warmup=2)
+        i1 = lattice_cache_info()
+        assert i1["misses"] - i0["misses"] <= 1, "the public call missed the lattice cache"
+
+        # (e) the public call in an alpha sweep with body-fixed legs: factors reused
+        def body():
+            self.k += 1
+            wind_tunnel(
+                ac, airspeed=AIRSPEED, alpha_deg=ALPHA_DEG + 1e-3 * (self.k % 101), wake="body"
+            )
+
+        self.t["body"] += samples(body, reps["cached"], warmup=2)
+
     def figures(self) -> dict:
         t = self.t
         best = {k: min(v) for k, v in t.items()}
@@ -172,6 +210,10 @@ class Ours:
             "induced_ms": 1e3 * best["induced"],
             "cached_resolve_us": 1e6 * best["cached"],
             "cached_resolve_us_median": 1e6 * statistics.median(t["cached"]),
+            "public_ms": 1e3 * best["public"],
+            "public_ms_median": 1e3 * statistics.median(t["public"]),
+            "public_body_us": 1e6 * best["body"],
+            "public_body_us_median": 1e6 * statistics.median(t["body"]),
         }
 
 
@@ -194,7 +236,8 @@ class Theirs:
         plane = asb.Airplane(name="ar8", wings=[w], xyz_ref=[0.0, 0.0, 0.0])
         op = asb.OperatingPoint(velocity=AIRSPEED, alpha=ALPHA_DEG)
         self.version = asb.__version__
-        self.t = []
+        self.t = []  # process defaults (BLAS threads as the user has them)
+        self.t1 = []  # one BLAS thread (threadpoolctl): AeroSandbox's faster setting here
         self.res = {}
 
         def run():
@@ -214,14 +257,20 @@ class Theirs:
 
     def round(self, reps: int) -> None:
         self.t += samples(self.run, reps)
+        with threadpool_limits(limits=1):
+            self.t1 += samples(self.run, reps)
 
     def figures(self) -> dict:
+        best = min(min(self.t), min(self.t1))
         return {
             "version": self.version,
             "n": self.res["n"],
             "CL": float(self.res["out"]["CL"]),
             "ms": 1e3 * min(self.t),
             "ms_median": 1e3 * statistics.median(self.t),
+            "ms_1thread": 1e3 * min(self.t1),
+            "ms_1thread_median": 1e3 * statistics.median(self.t1),
+            "ms_best": 1e3 * best,
         }
 
 
@@ -285,24 +334,45 @@ def main(argv=None) -> int:
     row("    of which induced-velocity matrices", "induced_ms", "{:.3f}", " ms")
     row("(b) AIC assembly per entry", "aic_ns_per_entry", "{:.2f}", " ns")
     row("(c) cached re-solve", "cached_resolve_us", "{:.1f}", " us", "cached_resolve_us_median")
+    row("(d) wind_tunnel(), new alpha", "public_ms", "{:.3f}", " ms", "public_ms_median")
+    row("(e) wind_tunnel(), body legs", "public_body_us", "{:.1f}", " us", "public_body_us_median")
     if theirs is not None:
         row(f"AeroSandbox {ft[240]['version']} CL", "CL", "{:.5f}", "", src=ft)
         row("AeroSandbox VLM (build + run)", "ms", "{:.2f}", " ms", "ms_median", src=ft)
-        ratio = {n: ft[n]["ms"] / fo[n]["full_solve_ms"] for n in MESHES}
+        row("  same, one BLAS thread", "ms_1thread", "{:.2f}", " ms", "ms_1thread_median", src=ft)
+        # against AeroSandbox's faster setting of the two (its BLAS threads can cost it a lot)
+        ratio = {n: ft[n]["ms_best"] / fo[n]["full_solve_ms"] for n in MESHES}
+        ratio_pub = {n: ft[n]["ms_best"] / fo[n]["public_ms"] for n in MESHES}
+        ratio_def = {n: ft[n]["ms"] / fo[n]["public_ms"] for n in MESHES}
         cl_err = {n: abs(fo[n]["CL"] / ft[n]["CL"] - 1.0) for n in MESHES}
         print(f"{'CL relative difference':36s}" + "".join(f"{cl_err[n]:>22.1e}" for n in MESHES))
         print(f"{'speed ratio (full solve)':36s}" + "".join(f"{ratio[n]:>21.1f}x" for n in MESHES))
+        print(
+            f"{'speed ratio (public calls)':36s}"
+            + "".join(f"{ratio_pub[n]:>21.1f}x" for n in MESHES)
+        )
+        print(
+            f"{'  (AeroSandbox at its defaults)':36s}"
+            + "".join(f"{ratio_def[n]:>21.1f}x" for n in MESHES)
+        )
+        print("speed ratios against AeroSandbox's faster setting of the two")
         for n in MESHES:
             if not cl_err[n] < CL_TOL:
                 print(f"WARNING: CL disagrees with AeroSandbox at {n} panels: {cl_err[n]:.2e}")
     else:
         ratio = {n: None for n in MESHES}
+        ratio_pub = {n: None for n in MESHES}
+        ratio_def = {n: None for n in MESHES}
         print("AeroSandbox not importable: no comparison")
 
     if args.json:
         fig = {
             "speedup_vs_aerosandbox_240": ratio[240],
             "speedup_vs_aerosandbox_1600": ratio[1600],
+            "speedup_public_vs_aerosandbox_240": ratio_pub[240],
+            "speedup_public_vs_aerosandbox_1600": ratio_pub[1600],
+            "speedup_public_vs_aerosandbox_defaults_240": ratio_def[240],
+            "speedup_public_vs_aerosandbox_defaults_1600": ratio_def[1600],
             "aic_ns_per_entry": max(fo[n]["aic_ns_per_entry"] for n in MESHES),
             "cached_resolve_us_240": fo[240]["cached_resolve_us"],
         }
@@ -318,6 +388,10 @@ def main(argv=None) -> int:
                 "induced_ms",
                 "cached_resolve_us",
                 "cached_resolve_us_median",
+                "public_ms",
+                "public_ms_median",
+                "public_body_us",
+                "public_body_us_median",
                 "CL",
                 "CL_body_legs",
             ):
@@ -325,6 +399,8 @@ def main(argv=None) -> int:
             t = ft[n]
             fig[f"asb_ms_{n}"] = None if t is None else t["ms"]
             fig[f"asb_ms_median_{n}"] = None if t is None else t["ms_median"]
+            fig[f"asb_ms_1thread_{n}"] = None if t is None else t["ms_1thread"]
+            fig[f"asb_ms_1thread_median_{n}"] = None if t is None else t["ms_1thread_median"]
             fig[f"asb_CL_{n}"] = None if t is None else t["CL"]
         fig["aerosandbox_version"] = None if theirs is None else ft[240]["version"]
         fig["rounds"] = rounds

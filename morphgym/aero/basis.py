@@ -28,6 +28,7 @@ from numba import njit
 from scipy.linalg import lu_factor, lu_solve
 
 from morphgym.aero import kernels as K
+from morphgym.aero.vlm import blas_threads
 from morphgym.geometry import kinematics as kin
 
 
@@ -242,9 +243,10 @@ def direct_basis(vlm, q, rho):
     JC = kin.point_jacobian(C, body, vlm.tree.Om, vlm.tree.c)  # (N, 3, n)
     JM = kin.point_jacobian(M, body, vlm.tree.Om, vlm.tree.c)
     R = _basis_rhs(C, nrm, JC)
-    G = lu_solve(lu_factor(aic, overwrite_a=True, check_finite=False), R, check_finite=False)
+    with blas_threads(vlm.blas_threads):  # OpenBLAS threads cost more than they save here
+        G = lu_solve(lu_factor(aic, overwrite_a=True, check_finite=False), R, check_finite=False)
+        WG = np.stack((Wx @ G, Wy @ G, Wz @ G), axis=1)  # induced velocities per input (N, 3, K)
     GM = _air_maps(M, JM)
-    WG = np.stack((Wx @ G, Wy @ G, Wz @ G), axis=1)  # induced velocities per input (N, 3, K)
     QF, QM = _kj_quadratic(G, WG, GM, A, B, M, rho)
     ps = vlm.panels
     sel = ps.cd0 > 0.0

@@ -7,9 +7,10 @@ One solve (paper section II, docs/design.md section 3):
 2. if the geometry or the wake direction (with Prandtl-Glauert also the
    freestream direction) changed: rebuild the influence matrix (AIC) in the
    wake frame and LU-factor it in place (LAPACK getrf on its transpose, no
-   copy; single precision plus iterative refinement from ``mixed_min_n``
-   panels on), then the induced-velocity matrices at the bound-leg midpoints
-   (the cost centre, O(N^2) and O(N^3));
+   copy, on one BLAS thread: :func:`blas_threads`; single precision plus
+   iterative refinement from ``mixed_min_n`` panels on), then the
+   induced-velocity matrices at the bound-leg midpoints (the cost centre,
+   O(N^2) and O(N^3));
 3. one kernel (:func:`~morphgym.aero.kernels.lattice_solve`): right-hand
    side ``-n . v_air`` with freestream, ``omega x r`` and morphing velocity
    (eq. 1), blocked triangular solves for the circulations; Kutta-Joukowski
