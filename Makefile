@@ -15,6 +15,7 @@ $(VENV)/bin/python:
 
 $(STAMP): pyproject.toml | $(VENV)/bin/python
 	$(PY) -m pip install -e ".[dev]"
+	$(PY) -m morphgym.warmup
 	touch $@
 
 $(VENV)/.installed-bench: $(STAMP)
@@ -37,6 +38,7 @@ test: $(STAMP) lint
 bench: $(VENV)/.installed-bench
 	$(PY) bench/vlm.py --json $(OUT)/bench_vlm.json
 	$(PY) bench/sim.py --json $(OUT)/bench_sim.json
+	$(PY) bench/env.py --json $(OUT)/bench_env.json
 
 clean:
 	rm -rf $(VENV) $(OUT) build *.egg-info
