@@ -35,10 +35,12 @@ def test_table1_mass_and_inertia(ac):
 def test_moving_segments_mass_budget(ac):
     wing = sum(m.mass for m in ac.masses if m.name.startswith("wing_"))
     assert 4.0 <= wing <= 8.0
-    # the segments are thin plates in the x-y plane (design pose): perpendicular-axis theorem
+    # the segments are thin plates (in the chord plane, pitched by the wing incidence):
+    # perpendicular-axis theorem, the largest principal moment is the sum of the other two
     seg = next(m for m in ac.masses if m.name == "wing_inner_right")
     J = np.asarray(seg.inertia_b)
-    assert J[2, 2] == pytest.approx(J[0, 0] + J[1, 1], rel=1e-9)
+    I1, I2, I3 = np.linalg.eigvalsh(J)
+    assert I3 == pytest.approx(I1 + I2, rel=1e-9)
     # spanwise extent 0.47 m: Ixx = m * (span^2 / 12) for a uniform plate of that width
     assert J[0, 0] == pytest.approx(seg.mass * 0.47**2 / 12.0, rel=2e-2)
 
@@ -58,20 +60,28 @@ def test_dimensions(ac):
 
 
 def test_gull_morph_shape(ac):
-    """Positive gull: inner segment tip up (-z), outer back down (docs/design.md section 1)."""
+    """Positive gull: inner segment tip up (-z), outer segment back down (DESIGN.md 1): seen
+    along its hinge axis, each segment is turned by 30 deg from the flat wing."""
     P = ac.panel_points(REF)
+    F = ac.panel_points({"gull_left": 0.0, "gull_right": 0.0})
     ps = ac.panels("paper")
     names = ps.planform_names
+    axis = {j.name: np.asarray(j.axis_b, float) for j in ac.joints}
     for side, sgn in (("right", 1.0), ("left", -1.0)):
-        inner = ps.planform == names.index(f"wing_inner_{side}")
-        outer = ps.planform == names.index(f"wing_outer_{side}")
-        # the inner segment's slope: z falls (goes up) as |y| grows
-        yi, zi = P["C"][inner, 1] * sgn, P["C"][inner, 2]
-        slope_in = np.polyfit(yi, zi, 1)[0]
-        yo, zo = P["C"][outer, 1] * sgn, P["C"][outer, 2]
-        slope_out = np.polyfit(yo, zo, 1)[0]
-        assert slope_in == pytest.approx(-math.tan(math.radians(30.0)), rel=1e-6)
-        assert slope_out == pytest.approx(math.tan(math.radians(30.0)), rel=1e-6)
+        for seg, want in (("inner", 30.0), ("outer", -30.0)):
+            sel = ps.planform == names.index(f"wing_{seg}_{side}")
+            a = axis[f"inner_{side}"] / np.linalg.norm(axis[f"inner_{side}"])
+            # bound legs projected on the plane normal to the hinge axis: a rigid rotation
+            # about the axis turns them by exactly its angle
+            l0, l1 = F["B"][sel] - F["A"][sel], P["B"][sel] - P["A"][sel]
+            l0 = l0 - np.outer(l0 @ a, a)
+            l1 = l1 - np.outer(l1 @ a, a)
+            ang = np.degrees(np.arctan2(np.cross(l0, l1) @ a, np.sum(l0 * l1, axis=1)))
+            assert np.allclose(ang, want, atol=1e-6), (side, seg, ang[:3])
+        # tip up: the inner segment's outboard end is higher (-z) than its root
+        sel = ps.planform == names.index(f"wing_inner_{side}")
+        C = P["C"][sel]
+        assert C[np.argmax(C[:, 1] * sgn), 2] < C[np.argmin(C[:, 1] * sgn), 2]
 
 
 def _derivs(ac, morph):
@@ -107,12 +117,15 @@ def test_trims_near_30deg_gull_at_90ms(ac):
     assert abs(r.Cm) < 5e-3
 
 
-def test_gull_flattening_rolls_right_and_yaws_left(ac):
-    """Paper section IV.A.1 / Fig. 5: flattening the left wing rolls right (Cl > 0) and yaws
-    the nose left (Cn < 0). (The paper's pitch-up is not reproduced: see the README.)"""
-    vlm = morphgym.VortexLattice(ac, mesh="paper")
+@pytest.mark.parametrize("wake", ["freestream", "body"])
+def test_gull_flattening_rolls_right_yaws_left_pitches_up(ac, wake):
+    """Paper section IV.A.1 / Fig. 5: flattening the left wing rolls right (Cl > 0), yaws
+    the nose left (Cn < 0) and, the ruddervons being trimmed for the symmetric gull, pitches
+    the nose up (the added lift acts ahead of the CM)."""
+    vlm = morphgym.VortexLattice(ac, mesh="paper", wake=wake)
     r0 = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=REF, vlm=vlm)
     r1 = morphgym.wind_tunnel(ac, 90.0, 0.0, morph={**REF, "gull_left": 0.0}, vlm=vlm)
     assert r1.Cl > 1e-3
     assert r1.Cn < 0.0
     assert r1.CL > r0.CL  # the flat wing lifts more
+    assert r1.Cm > r0.Cm
