@@ -1,0 +1,164 @@
+"""The load-basis table (morphgym.aero.table) against the exact lattice basis.
+
+The issue's criterion: along 20 random-action episodes of 10 s (new uniform
+commands in all four morph variables every 20 ms through the actuators), at
+every step, the tabulated aerodynamic force and moment at the visited state are
+within 1% of the exact lattice's at that same state, relative to the episode's
+peak. The exact loads are those of direct_basis at the state's own shape, which
+tests/validation/test_fast_path.py checks against ordinary lattice solves.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+
+import numpy as np
+import pytest
+
+import morphgym
+from morphgym.aero.basis import basis_loads, direct_basis
+from morphgym.aero.table import AeroTable, cache_dir
+from morphgym.aero.vlm import VortexLattice
+from morphgym.analysis.aero_check import episode_errors, random_episodes
+
+
+@pytest.fixture(scope="module")
+def ac():
+    return morphgym.load_aircraft("gull_wing")
+
+
+@pytest.fixture(scope="module")
+def table(ac):
+    return AeroTable.for_aircraft(ac, "coarse", progress=False)
+
+
+@pytest.fixture(scope="module")
+def vlm(ac):
+    return VortexLattice(ac, mesh="coarse", wake="body")
+
+
+def test_random_action_episodes_within_1pct(ac, table, vlm):
+    # 20 episodes of 2 s here (one exact basis per visited state); bench/aero_table.py
+    # runs the full 20 x 10 s
+    eps, exits = random_episodes(ac, 20, 2.0, seed=7, table=table)
+    assert len(eps) == 20 and all(len(Y) == 101 for Y in eps)
+    # the wings do move over most of their range
+    q = np.concatenate([Y[:, 13:17] for Y in eps])
+    span = (q.max(axis=0) - q.min(axis=0)) / (ac.q_upper - ac.q_lower)
+    assert np.all(span > 0.2), span
+    errs = np.array([episode_errors(lambda s: table.basis(s, 1.225), vlm, Y) for Y in eps])
+    assert errs[:, 0].max() < 1e-2, errs[:, 0].max()  # force, measured 4e-4
+    assert errs[:, 1].max() < 1e-2, errs[:, 1].max()  # moment, measured 2e-3
+
+
+def test_random_shapes_of_the_box(ac, table, vlm):
+    """Whole box, flight-like inputs: the cut expansion plus interpolation error.
+
+    Not every shape is within 1%: where a wing's trailing legs sweep through the
+    ruddervon's control points (gull near its lower limit, ruddervon near -15 deg on
+    the current design) the lattice's own loads are jagged on a 0.25 deg scale and no
+    smooth table follows them (see the module docstring of morphgym.aero.table);
+    elsewhere the error is ~1e-3."""
+    rng = np.random.default_rng(3)
+    eF, eM = [], []
+    peak_F = peak_M = 0.0
+    for q in rng.uniform(ac.q_lower, ac.q_upper, (40, ac.n_morph)):
+        ex, ap = direct_basis(vlm, q, 1.225), table.basis(q, 1.225)
+        for _ in range(4):
+            al = np.radians(rng.uniform(-4, 10))
+            x = np.concatenate(
+                (
+                    90 * np.array([np.cos(al), 0.0, np.sin(al)]),
+                    rng.uniform(-0.5, 0.5, 3),
+                    rng.uniform(-4, 4, ac.n_morph),
+                )
+            )
+            F0, M0 = basis_loads(ex[0], ex[1], x, *ex[2:])
+            F1, M1 = basis_loads(ap[0], ap[1], x, *ap[2:])
+            eF.append(np.linalg.norm(F1 - F0))
+            eM.append(np.linalg.norm(M1 - M0))
+            peak_F = max(peak_F, np.linalg.norm(F0))
+            peak_M = max(peak_M, np.linalg.norm(M0))
+    eF = np.array(eF) / peak_F
+    eM = np.array(eM) / peak_M
+    assert np.quantile(eF, 0.9) < 2e-3 and np.quantile(eM, 0.9) < 3e-3, (eF, eM)
+    assert np.mean(eF < 1e-2) > 0.95 and np.mean(eM < 1e-2) > 0.95
+    assert eF.max() < 0.1 and eM.max() < 0.1  # measured 1.9e-2 and 6.1e-2
+
+
+def test_parasite_maps_and_symmetry(ac, table, vlm):
+    """Panel midpoints and their morph-rate Jacobian are one-variable functions:
+    tabulated to interpolation accuracy; QF, QM symmetric; exact at table nodes
+    on the cuts through the anchor."""
+    rng = np.random.default_rng(5)
+    q = rng.uniform(ac.q_lower, ac.q_upper)
+    ex, ap = direct_basis(vlm, q, 1.0), table.basis(q, 1.0)
+    assert np.abs(ap[4] - ex[4]).max() < 1e-5  # Mp, m
+    assert np.abs(ap[2] - ex[2]).max() < 1e-5  # Jp, m/rad
+    assert np.array_equal(ap[3], ex[3])
+    assert np.array_equal(ap[0], ap[0].transpose(0, 2, 1))
+    qa = table.anchor.copy()
+    qa[0] = table.nodes[0][3]
+    qa[2] = table.nodes[2][5]
+    ex, ap = direct_basis(vlm, qa, 1.0), table.basis(qa, 1.0)
+    assert np.abs(ap[0] - ex[0]).max() < 1e-9 * np.abs(ex[0]).max()
+    assert np.abs(ap[1] - ex[1]).max() < 1e-9 * np.abs(ex[1]).max()
+    # linear in rho
+    a2 = table.basis(q, 2.0)
+    assert np.allclose(a2[0], 2.0 * table.basis(q, 1.0)[0], rtol=1e-14, atol=0)
+
+
+def _worker(args):
+    d, q = args
+    os.environ["MORPHGYM_CACHE_DIR"] = d
+    t = AeroTable.for_aircraft(
+        morphgym.load_aircraft("gull_wing"), "coarse", tol=0.05, n0=3, workers=1, progress=False
+    )
+    return t.meta["pid"], t.meta["key"], t.basis(q, 1.0)[0]
+
+
+def test_cache_built_once_by_concurrent_processes_and_rebuilt_when_stale(tmp_path, ac):
+    q = ac.morph_vector(None) + 0.01
+    ctx = mp.get_context("fork")
+    with ctx.Pool(2) as pool:
+        res = pool.map(_worker, [(str(tmp_path), q)] * 2)
+    assert res[0][0] == res[1][0]  # one builder, the other loaded its file
+    assert res[0][1] == res[1][1]
+    assert np.array_equal(res[0][2], res[1][2])
+    files = list((tmp_path / "aero_tables").glob("*.npz"))
+    assert len(files) == 1
+    # another geometry (a moved fin) is another key: a new table replaces the old file
+    vlm1 = VortexLattice(ac, mesh="coarse", wake="body")
+    vlm2 = VortexLattice(ac, mesh="coarse", wake="body")
+    vlm2.panels.C[-1, 2] += 1e-3
+    assert AeroTable.key(vlm1) != AeroTable.key(vlm2)
+    assert AeroTable.key(vlm1, tol=1e-3) != AeroTable.key(vlm1)
+    # a corrupt file is rebuilt
+    files[0].write_bytes(b"not a table")
+    pid, key, Q = _worker((str(tmp_path), q))
+    assert key == res[0][1] and np.array_equal(Q, res[0][2])
+
+
+def test_cache_dir_env(monkeypatch, tmp_path):
+    monkeypatch.setenv("MORPHGYM_CACHE_DIR", str(tmp_path / "x"))
+    assert cache_dir() == tmp_path / "x"
+    monkeypatch.delenv("MORPHGYM_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    if os.name == "posix" and not os.uname().sysname == "Darwin":
+        assert cache_dir() == tmp_path / "morphgym"
+
+
+def test_bad_arguments(ac, vlm):
+    with pytest.raises(ValueError, match="tol"):
+        AeroTable.build(vlm, "coarse", tol=0.5)
+    with pytest.raises(ValueError, match="n0"):
+        AeroTable.build(vlm, "coarse", n0=1)
+    fs = VortexLattice(ac, mesh="coarse", wake="freestream")
+    with pytest.raises(ValueError, match="wake"):
+        AeroTable.build(fs, "coarse")
+
+
+def test_bad_shape(table):
+    with pytest.raises(ValueError, match="q="):
+        table.basis(np.zeros(3), 1.0)
