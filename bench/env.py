@@ -1,13 +1,15 @@
 """Time MorphingGullWing-v0's step with a fresh random action every step (wings always moving).
 
-    python bench/env.py [--steps N] [--json FILE]
+    python bench/env.py [--steps N] [--json FILE] [--cold WORKERS]
 
 Default settings, one process. Reports steps/s, the share of the step spent in
 the aerodynamics (lattice basis builds and lattice solves), in the rest of
 ``Simulator.step`` (equations of motion, integration and the simulator's own
 Python), in the per-step diagnostics (M1-M4, loads: one more right-hand side),
-and in the env's own Python around them, with gymnasium's Pendulum-v1 timed in
-the same run as a yardstick. The same is repeated with ``step_diagnostics=False``.
+and the rest (the env's and gymnasium's wrappers' Python), with gymnasium's
+Pendulum-v1 timed in the same run as a yardstick. The same is repeated with
+``step_diagnostics=False``. The env's own Python is then measured exactly with
+the physics call stubbed out (``env_python_us_per_step``).
 """
 
 from __future__ import annotations
@@ -110,6 +112,93 @@ def run_env(steps: int, seed: int, **kw) -> dict:
     return out
 
 
+def env_python_overhead(steps: int, seed: int) -> dict:
+    """The env's own Python per step: ``_advance`` (the one physics call) replaced by a stub
+    returning a fixed flight state, so that nothing but the env's code is timed; with
+    step_diagnostics off (the diagnostics are physics) and the bare env (no wrappers), then
+    through gym.make's wrappers."""
+    out = {}
+    for label, wrapped in (("bare", False), ("gym_make", True)):
+        env = gym.make("MorphingGullWing-v0", step_diagnostics=False)
+        u = env.unwrapped
+        stepper = env if wrapped else u
+        env.reset(seed=seed)
+        stepper.step(np.zeros(5, np.float32))
+        st = u._state
+        u._advance = lambda cmd, st=st: (st.copy(), "ok")
+        rng = np.random.default_rng(seed)
+        acts = rng.uniform(-1, 1, (steps, 5)).astype(np.float32)
+        best = np.inf
+        for _ in range(5):
+            env.reset(seed=seed)
+            t0 = time.perf_counter()
+            for a in acts:
+                stepper.step(a)
+            best = min(best, (time.perf_counter() - t0) / steps)
+        out[label] = 1e6 * best
+    # the stub's own cost (State.copy) is in the figure: subtract it
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        st.copy()
+    stub = 1e6 * (time.perf_counter() - t0) / steps
+    out["stub_us"] = stub
+    out["env_python_us"] = out["bare"] - stub
+    out["env_python_via_gym_make_us"] = out["gym_make"] - stub
+    return out
+
+
+_START = """
+import time
+t0 = time.perf_counter()
+import gymnasium as gym
+import numpy as np
+import morphgym
+env = gym.make("MorphingGullWing-v0")
+env.reset(seed=0)
+env.step(np.full(5, 0.3, np.float32))
+print(time.perf_counter() - t0)
+"""
+
+_WORKERS = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import SubprocVecEnv
+venv = make_vec_env("morphgym:MorphingGullWing-v0", n_envs={n}, vec_env_cls=SubprocVecEnv)
+venv.reset()
+venv.step(np.full(({n}, 5), 0.3, np.float32))
+venv.close()
+print(time.perf_counter() - t0)
+"""
+
+
+def cold_start(workers: int) -> dict:
+    """First gym.make + reset + step in a new process on an empty numba cache (cold), then
+    again (warm); then ``workers`` SubprocVecEnv workers started together on another empty
+    cache, counting the compile notices (the file lock makes it one)."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        for label in ("cold_s", "warm_s"):
+            r = subprocess.run([sys.executable, "-c", _START], env=env, capture_output=True,
+                               text=True, check=True)  # fmt: skip
+            out[label] = float(r.stdout.split()[-1])
+            out[label.replace("_s", "_notice")] = "compiling" in r.stderr
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        r = subprocess.run([sys.executable, "-c", _WORKERS.format(n=workers)], env=env,
+                           capture_output=True, text=True, check=True)  # fmt: skip
+        out[f"cold_{workers}_workers_s"] = float(r.stdout.split()[-1])
+        out[f"cold_{workers}_workers_notices"] = r.stderr.count("morphgym: compiling")
+    return out
+
+
 def run_pendulum(steps: int, seed: int) -> float:
     env = gym.make("Pendulum-v1")
     env.reset(seed=seed)
@@ -127,9 +216,14 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--cold", type=int, default=0, metavar="WORKERS",
+                    help="also time a cold and a warm start, and WORKERS SubprocVecEnv "
+                    "workers started together on a cold cache")  # fmt: skip
     args = ap.parse_args(argv)
     res = {"default": run_env(args.steps, args.seed)}
     res["no_diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=False)
+    res["python_overhead"] = env_python_overhead(1000, args.seed)
+    res["env_python_us_per_step"] = res["python_overhead"]["env_python_us"]
     res["pendulum_steps_per_s"] = run_pendulum(20000, args.seed)
     res["steps_per_s"] = res["default"]["steps_per_s"]
     res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
@@ -142,7 +236,15 @@ def main(argv=None):
             f"env Python {r['env_python_us_per_step']:5.1f} us "
             f"({100 * r['share_env_python']:4.1f}%)  bases/step {r['basis_builds_per_step']:.2f}"
         )
+    po = res["python_overhead"]
+    print(
+        f"env's own Python around sim.step: {po['env_python_us']:.1f} us/step "
+        f"({po['env_python_via_gym_make_us']:.1f} us through gym.make's wrappers)"
+    )
     print(f"Pendulum-v1     {res['pendulum_steps_per_s']:8.0f} steps/s")
+    if args.cold:
+        res["cold_start"] = cold_start(args.cold)
+        print("cold start:", res["cold_start"])
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(res, indent=2))

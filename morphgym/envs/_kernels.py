@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
+from morphgym.envs import tasks as _tasks
+
 # observation scales (divisors); see the env docstring's observation table
 S_AIRSPEED = 10.0  # m/s
 S_ANGLE = 0.35  # rad (20 deg)
@@ -27,7 +29,8 @@ N_FLIGHT = 15  # observation entries before the morph block
 
 # aux entries
 AUX = ("airspeed", "alpha", "beta", "roll", "pitch", "heading", "heading_error",
-       "altitude_error", "climb_rate", "morph_velocity_ratio", "p_sq_mean")  # fmt: skip
+       "altitude_error", "climb_rate", "morph_velocity_ratio", "p_sq_mean",
+       "heading_error_target", "in_tolerance")  # fmt: skip
 
 
 @njit(cache=True)
@@ -105,3 +108,89 @@ def observe_into(y, n, V_ref, h_ref, psi_ref, r_ref, wind_e, q_mid, q_half, leve
     aux[8] = climb
     aux[9] = ratio / V if V > 0 else np.inf
     aux[10] = psq / n
+
+
+@njit(cache=True)
+def command_into(a, q_trim, B, lo, hi, thr_trim, thr_scale, prev, a_out, cmd):
+    """Actions -> commands: a clipped to [-1, 1] into a_out; cmd[:n] = clip(q_trim + B a[:-1],
+    lo, hi) (rad), cmd[n] = clip(thr_trim + thr_scale a[-1], 0, 1). Returns the mean squared
+    change of the clipped action from prev, or -1 if an action is not finite."""
+    m = a.shape[0]
+    n = q_trim.shape[0]
+    d2 = 0.0
+    for j in range(m):
+        x = a[j]
+        if not math.isfinite(x):
+            return -1.0
+        x = min(max(x, -1.0), 1.0)
+        a_out[j] = x
+        d = x - prev[j]
+        d2 += d * d
+    for i in range(n):
+        c = q_trim[i]
+        for j in range(m - 1):
+            c += B[i, j] * a_out[j]
+        cmd[i] = min(max(c, lo[i]), hi[i])
+    cmd[n] = min(max(thr_trim + thr_scale * a_out[m - 1], 0.0), 1.0)
+    return d2 / m
+
+
+# par: the scalar inputs of post_step_into, by index
+P_VREF, P_HREF, P_PSIREF, P_RREF, P_TMAX, P_TARGET = 0, 1, 2, 3, 4, 5
+P_ALTBAND, P_VBAND, P_MAXROLL, P_MAXPITCH, P_MAXRATIO = 6, 7, 8, 9, 10
+P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, 8 of them
+N_PAR = P_W + 8
+# termination codes (0: none)
+CODES = ("", "altitude", "altitude", "airspeed", "roll", "pitch", "morph_velocity", "simulator")
+# reward error scales: one definition, in morphgym.envs.tasks
+R_HEADING = _tasks.HEADING_SCALE
+R_ALT = _tasks.ALTITUDE_SCALE
+R_V = _tasks.AIRSPEED_SCALE
+R_BETA = _tasks.SIDESLIP_SCALE
+R_P = _tasks.MORPH_RATE_SCALE
+
+
+@njit(cache=True)
+def _sat(e, s):
+    x = e / s
+    return min(x * x, 1.0)
+
+
+@njit(cache=True)
+def post_step_into(y, n, par, wind_e, q_mid, q_half, lever, prev_a, obs, aux, terms):
+    """After a control step: observation, aux (AUX + heading error to the target and
+    the in-tolerance flag), the reward terms (REWARD_TERMS order) and the termination
+    code (CODES index; P_SIMSTOP > 0 means the simulator stopped the step)."""
+    observe_into(y, n, par[P_VREF], par[P_HREF], par[P_PSIREF], par[P_RREF], wind_e, q_mid,
+                 q_half, lever, par[P_TMAX], prev_a, obs, aux)  # fmt: skip
+    V, beta, roll, pitch, yaw, e, dh, ratio = aux[0], aux[2], aux[3], aux[4], aux[5], aux[6], \
+        aux[7], aux[9]  # fmt: skip
+    code = 0
+    if par[P_SIMSTOP] > 0.0:
+        code = 7
+    elif -y[2] < 0.0:
+        code = 1
+    elif abs(dh) > par[P_ALTBAND]:
+        code = 2
+    elif abs(V - par[P_VREF]) > par[P_VBAND]:
+        code = 3
+    elif abs(roll) > par[P_MAXROLL]:
+        code = 4
+    elif abs(pitch) > par[P_MAXPITCH]:
+        code = 5
+    elif ratio > par[P_MAXRATIO]:
+        code = 6
+    w = par[P_W:]
+    terms[0] = w[0]
+    terms[1] = -w[1] * _sat(e, R_HEADING)
+    terms[2] = -w[2] * _sat(dh, R_ALT)
+    terms[3] = -w[3] * _sat(V - par[P_VREF], R_V)
+    terms[4] = -w[4] * _sat(beta, R_BETA)
+    terms[5] = -w[5] * min(par[P_DASQ] / 4.0, 1.0)
+    terms[6] = -w[6] * min(aux[10] / (R_P * R_P), 1.0)
+    terms[7] = -w[7] if code else 0.0
+    et = par[P_TARGET] - yaw
+    et = (et + math.pi) % (2.0 * math.pi) - math.pi
+    aux[11] = et
+    aux[12] = 1.0 if (abs(et) <= par[P_HTOL] and abs(dh) <= par[P_ATOL]) else 0.0
+    return code

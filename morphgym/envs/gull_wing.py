@@ -14,9 +14,7 @@ from morphgym.envs.tasks import (
     REWARD_TERMS,
     HeadingProfile,
     check_weights,
-    reward_terms,
     total,
-    wrap,
 )
 from morphgym.envs.turbulence import DrydenTurbulence, low_altitude_params, w20_of
 
@@ -377,7 +375,7 @@ class MorphingGullWingEnv(gym.Env):
         self.turn_accel = math.radians(
             _num("turn_accel_deg_s2", turn_accel_deg_s2, 0.0, 100.0, lo_open=True, unit="deg/s^2")
         )
-        self.turn_start = _num("turn_start_s", turn_start_s, 0.0, self.episode_s, unit="s")
+        self.turn_start = _num("turn_start_s", turn_start_s, 0.0, 3600.0, unit="s")
         self.airspeed_range = _range("airspeed_range", airspeed_range, 30.0, 200.0, "m/s")
         self.altitude_range = _range("altitude_range", altitude_range, 10.0, 10000.0, "m")
         self.perturbation_scale = _num("perturbation_scale", perturbation_scale, 0.0, 10.0)
@@ -496,6 +494,8 @@ class MorphingGullWingEnv(gym.Env):
             B[iRL, 2] = B[iRR, 2] = RUDDERVON_SCALE
         self._B = B
         self.action_space = spaces.Box(-1.0, 1.0, (na,), np.float32)
+        self._na = na
+        self._act_shape = (na,)
         n_obs = K.N_FLIGHT + 2 * self.n + 1 + na
         self._n_noisy = K.N_FLIGHT + 2 * self.n + 1
         self._box = spaces.Box(-K.OBS_CLIP, K.OBS_CLIP, (n_obs,), np.float32)
@@ -523,6 +523,7 @@ class MorphingGullWingEnv(gym.Env):
         self.sim = None
         self._obs = np.zeros(n_obs, np.float32)
         self._aux = np.zeros(len(K.AUX))
+        self._terms = np.zeros(len(REWARD_TERMS))
         self._renderer = None
         self._state = None
         self._k = 0
@@ -662,6 +663,22 @@ class MorphingGullWingEnv(gym.Env):
         self._termination = None
         y = st.vector()
         self._record(y, st.q_cmd, st.throttle, wind0, st.t)
+        par = np.zeros(K.N_PAR)
+        par[K.P_VREF] = self.V_ref
+        par[K.P_HREF] = self.h_ref
+        par[K.P_TMAX] = self.tmax
+        par[K.P_TARGET] = self.profile.target
+        par[K.P_ALTBAND] = self.altitude_band
+        par[K.P_VBAND] = self.airspeed_band
+        par[K.P_MAXROLL] = self.max_roll
+        par[K.P_MAXPITCH] = self.max_pitch
+        par[K.P_MAXRATIO] = (
+            np.inf if self.max_morph_velocity_ratio is None else self.max_morph_velocity_ratio
+        )
+        par[K.P_HTOL] = self.success_heading_tol
+        par[K.P_ATOL] = self.success_altitude_tol
+        par[K.P_W :] = [self.weights[k] for k in REWARD_TERMS]
+        self._par = par
         psi_ref, r_ref = self.profile.at(0.0)
         obs = self._observe(y, psi_ref, r_ref, wind0)
         info = {
@@ -681,13 +698,10 @@ class MorphingGullWingEnv(gym.Env):
     def step(self, action):
         if self._state is None:
             raise RuntimeError("step() before reset()")
-        a = self._check_action(action)
-        q_cmd = self._q_trim + self._B @ a[:-1]
-        np.clip(q_cmd, self.q_lo, self.q_hi, out=q_cmd)
-        thr = min(max(self._thr_trim + THROTTLE_SCALE * a[-1], 0.0), 1.0)
-        cmd = np.empty(self.n + 1)
-        cmd[: self.n] = q_cmd
-        cmd[self.n] = thr
+        a, cmd, da_sq = self._command(action)
+        n = self.n
+        q_cmd = cmd[:n]
+        thr = cmd[n]
         wind = self._wind  # held over the step (sampled at its start)
         if self.turb is not None:
             set_wind(self.sim, wind)
@@ -701,26 +715,32 @@ class MorphingGullWingEnv(gym.Env):
             yaw = math.atan2(2 * (qt[1] * qt[2] + qt[0] * qt[3]),
                              1 - 2 * (qt[2] * qt[2] + qt[3] * qt[3]))  # fmt: skip
             self._wind = self._wind_now(yaw)
-        else:
-            self._wind = self.wind_e.copy()
         self._record(y, q_cmd, thr, self._wind, st.t)
         psi_ref, r_ref = self.profile.at(t)
-        prev = self._prev_a
+        par = self._par
+        par[K.P_PSIREF] = psi_ref
+        par[K.P_RREF] = r_ref
+        par[K.P_DASQ] = da_sq
+        par[K.P_SIMSTOP] = 0.0 if status == "ok" else 1.0
+        obs_raw = self._obs
+        code = K.post_step_into(
+            y, self.n, par, self._wind, self._q_mid, self._q_half, self._lever, a, obs_raw,
+            self._aux, self._terms,
+        )  # fmt: skip
         self._prev_a = a
-        obs = self._observe(y, psi_ref, r_ref, self._wind)
-        x = self._aux
-        V, alpha, beta, roll, pitch, yaw, e_psi, dh, climb, ratio, psq = x.tolist()
+        obs = self._output(obs_raw)
+        V, alpha, beta, roll, pitch, yaw, e_psi, dh, climb, ratio, _, e_target, ok = (
+            self._aux.tolist()
+        )
         if ratio > self._peak_ratio:
             self._peak_ratio = ratio
-        term, detail = self._termination_of(status, V, roll, pitch, dh, ratio)
+        term = None
+        if code:
+            term, detail = self._termination_of(code, status, V, roll, pitch, dh, ratio)
         terminated = term is not None
         truncated = (not terminated) and self._k >= self.max_steps
-        da = a - prev
-        terms = reward_terms(self.weights, e_psi, dh, V - self.V_ref, beta,
-                             float(da @ da) / a.shape[0], psq, terminated)  # fmt: skip
+        terms = dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True))
         reward = total(terms)
-        e_target = wrap(self.profile.target - yaw)
-        ok = abs(e_target) <= self.success_heading_tol and abs(dh) <= self.success_altitude_tol
         self._in_tol = self._in_tol + 1 if ok else 0
         info = {
             "t": t,
@@ -765,25 +785,28 @@ class MorphingGullWingEnv(gym.Env):
     def _grid(self, V: float) -> float:
         return float(round(V / TRIM_SPEED_STEP) * TRIM_SPEED_STEP)
 
-    def _check_action(self, action) -> np.ndarray:
+    def _command(self, action):
+        """(clipped action, commands [morph (rad)..., throttle], mean squared action change)."""
         try:
             a = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError):
+            raise ValueError(f"action={action!r}: expected {self._na} numbers") from None
+        if a.shape != self._act_shape:
             raise ValueError(
-                f"action={action!r}: expected {self.action_space.shape[0]} numbers"
-            ) from None
-        if a.shape != self.action_space.shape:
-            raise ValueError(
-                f"action shape {a.shape}: expected {self.action_space.shape} "
+                f"action shape {a.shape}: expected {self._act_shape} "
                 f"({', '.join(self.action_names)})"
             )
-        if not np.isfinite(a).all():
+        a_c = np.empty(self._na)
+        cmd = np.empty(self.n + 1)
+        da_sq = K.command_into(a, self._q_trim, self._B, self.q_lo, self.q_hi, self._thr_trim,
+                               THROTTLE_SCALE, self._prev_a, a_c, cmd)  # fmt: skip
+        if da_sq < 0.0:
             bad = [
                 f"{self.action_names[i]} (index {i}) = {a[i]}"
                 for i in np.flatnonzero(~np.isfinite(a))
             ]
             raise ValueError(f"action: non-finite value in {', '.join(bad)}; must be finite")
-        return np.clip(a, -1.0, 1.0)
+        return a_c, cmd, da_sq
 
     def _wind_now(self, psi: float) -> np.ndarray:
         if self.turb is None:
@@ -794,11 +817,16 @@ class MorphingGullWingEnv(gym.Env):
         return self.wind_e + np.array([c * g[0] - s * g[1], s * g[0] + c * g[1], g[2]])
 
     def _observe(self, y, psi_ref, r_ref, wind):
-        obs = self._obs
+        """The observation at reset (the step computes it in post_step_into)."""
+        par = self._par
         K.observe_into(
-            y, self.n, self.V_ref, self.h_ref, psi_ref, r_ref, wind, self._q_mid, self._q_half,
-            self._lever, self.tmax, self._prev_a, obs, self._aux,
+            y, self.n, par[K.P_VREF], par[K.P_HREF], psi_ref, r_ref, wind, self._q_mid,
+            self._q_half, self._lever, self.tmax, self._prev_a, self._obs, self._aux,
         )  # fmt: skip
+        return self._output(self._obs)
+
+    def _output(self, obs):
+        """The returned observation: a copy, with sensor noise, as a Box or a Dict."""
         out = obs.copy()
         if self.sensor_noise > 0:
             m = self._n_noisy
@@ -808,8 +836,9 @@ class MorphingGullWingEnv(gym.Env):
             return {k: out[s].copy() for k, s in self._groups.items()}
         return out
 
-    def _termination_of(self, status, V, roll, pitch, dh, ratio):
-        if status != "ok":
+    def _termination_of(self, code, status, V, roll, pitch, dh, ratio):
+        """(reason, detail) for a termination code of post_step_into."""
+        if code == 7:
             s = status.lower()
             for word, name in (("diverged", "diverged"), ("non-finite", "diverged"),
                                ("alpha", "alpha"), ("beta", "beta"), ("airspeed", "airspeed"),
@@ -817,28 +846,17 @@ class MorphingGullWingEnv(gym.Env):
                 if word in s:
                     return name, status
             return "simulator", status
-        if -self._state.R_e[2] < 0.0:
-            return "altitude", f"below the ground (altitude {-self._state.R_e[2]:.1f} m)"
-        if abs(dh) > self.altitude_band:
-            return "altitude", f"altitude error {dh:.1f} m beyond +-{self.altitude_band} m"
-        if abs(V - self.V_ref) > self.airspeed_band:
-            return "airspeed", (
-                f"airspeed {V:.1f} m/s more than {self.airspeed_band} m/s from {self.V_ref}"
-            )
-        if abs(roll) > self.max_roll:
-            return (
-                "roll",
-                f"roll {math.degrees(roll):.1f} deg beyond +-{math.degrees(self.max_roll):.0f}",
-            )
-        if abs(pitch) > self.max_pitch:
-            return "pitch", (
-                f"pitch {math.degrees(pitch):.1f} deg beyond +-{math.degrees(self.max_pitch):.0f}"
-            )
-        if self.max_morph_velocity_ratio is not None and ratio > self.max_morph_velocity_ratio:
-            return "morph_velocity", (
-                f"morph velocity ratio {ratio:.3f} > {self.max_morph_velocity_ratio}"
-            )
-        return None, ""
+        h = -self._state.R_e[2]
+        deg = math.degrees
+        detail = {
+            1: f"below the ground (altitude {h:.1f} m)",
+            2: f"altitude error {dh:.1f} m beyond +-{self.altitude_band} m",
+            3: f"airspeed {V:.1f} m/s more than {self.airspeed_band} m/s from {self.V_ref}",
+            4: f"roll {deg(roll):.1f} deg beyond +-{deg(self.max_roll):.0f} deg",
+            5: f"pitch {deg(pitch):.1f} deg beyond +-{deg(self.max_pitch):.0f} deg",
+            6: f"morph velocity ratio {ratio:.3f} > {self.max_morph_velocity_ratio}",
+        }[code]
+        return K.CODES[code], detail
 
     def _diagnostics(self, y, q_cmd, thr) -> dict:
         fast = self.sim.fast
@@ -848,6 +866,10 @@ class MorphingGullWingEnv(gym.Env):
 
     def _record(self, y, q_cmd, thr, wind, t):
         k = self._k
+        if k >= self._T.shape[0]:  # stepped on past the episode's end: grow the record
+            for name in ("_Y", "_QC", "_THR", "_W", "_T"):
+                a = getattr(self, name)
+                setattr(self, name, np.concatenate((a, np.zeros_like(a))))
         self._Y[k] = y
         self._QC[k] = q_cmd
         self._THR[k] = thr

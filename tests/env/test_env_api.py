@@ -12,7 +12,7 @@ import pytest
 
 import morphgym
 from morphgym.envs import MorphingGullWingEnv
-from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile
+from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile, reward_terms
 
 
 def make(**kw):
@@ -136,8 +136,13 @@ def test_reward_terms_sum_to_reward_exactly():
     env.reset(seed=1)
     rng = np.random.default_rng(1)
     seen = 0
+    prev = np.zeros(5)
+
+    def da_sq(u):
+        return float(np.mean((u._prev_a - prev) ** 2))
+
     for _ in range(150):
-        _, r, te, tr, info = env.step(rng.uniform(-0.5, 0.5, 5).astype(np.float32))
+        _, r, te, tr, info = env.step(rng.uniform(-0.7, 0.7, 5).astype(np.float32) * 1.5)
         terms = info["reward_terms"]
         assert tuple(terms) == REWARD_TERMS
         s = 0.0
@@ -145,9 +150,18 @@ def test_reward_terms_sum_to_reward_exactly():
             s += terms[k]
         assert r == s
         assert r == sum(terms.values())
+        # the compiled terms against the reference formulas of morphgym.envs.tasks
+        u = env.unwrapped
+        psq = float(np.mean(u._state.p**2))
+        ref = reward_terms(u.weights, info["heading_error"], info["altitude_error"],
+                           info["airspeed_error"], info["beta"], da_sq(u), psq, te)  # fmt: skip
+        for k in REWARD_TERMS:
+            assert terms[k] == pytest.approx(ref[k], rel=1e-9, abs=1e-12), k
         seen += terms["control_rate"] != 0.0
+        prev = env.unwrapped._prev_a.copy()
         if te or tr:
             env.reset()
+            prev = np.zeros(5)
     assert seen > 0
 
 

@@ -95,7 +95,8 @@ def _extreme(kind, k, rng, n):
 def test_stress_random_and_extreme_actions_stay_finite(model, actuation):
     """20,000 steps over the six (model, actuation) cases: 3,334 each, kinds in turn."""
     env = make(model=model, actuation=actuation, step_diagnostics=False,
-               max_episode_steps=400, episode_s=8.0, success_hold_s=1.0)  # fmt: skip
+               max_episode_steps=400, episode_s=8.0, success_hold_s=1.0,
+               heading_change_deg=(10.0, 20.0))  # fmt: skip
     rng = np.random.default_rng(zlib.crc32(f"{model}{actuation}".encode()))
     n = env.action_space.shape[0]
     kinds = ["random", "plus", "minus", "alternating", "bangbang"]
