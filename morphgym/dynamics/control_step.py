@@ -15,7 +15,7 @@ from numba import njit
 
 from morphgym.aero.table import packed_size, table_basis_into, table_workspace
 from morphgym.dynamics.actuators import pdot_into
-from morphgym.dynamics.fast import _checked_step, _mid_into, workspace
+from morphgym.dynamics.fast import FastPath, _checked_step, _mid_into, workspace
 
 
 @njit(cache=True)
@@ -74,10 +74,10 @@ class TableStepper:
             mesh (default: the cached one for ``mesh``).
     """
 
-    def __init__(self, sim, table=None, mesh="coarse"):
+    def __init__(self, sim, table=None, mesh="coarse", fp=None):
         from morphgym.aero.table import AeroTable
 
-        fp = sim.fast
+        fp = sim.fast if fp is None else fp
         if fp is None:
             raise ValueError("TableStepper needs Simulator(integrator='rk4', fast=True)")
         self.sim = sim
@@ -87,6 +87,13 @@ class TableStepper:
         K = 6 + self.n
         if fp.aero_on:
             self.table = table or AeroTable.for_aircraft(sim.ac, mesh)
+            if self.table.meta.get("key") != AeroTable.key(
+                sim.vlm, self.table.meta["tol"], self.table.meta["n0"]
+            ):
+                raise ValueError(
+                    f"mesh={mesh!r}: the table is not that of the Simulator's lattice (pass "
+                    "the mesh the Simulator was made with)"
+                )
             self.rho = float(sim.config.rho)
             P = self.table.cA1.shape[0]
             self.aero = (
@@ -109,6 +116,37 @@ class TableStepper:
             y, qc, float(thr), self.h, int(n_sub), fp.act, fp.thrust, fp.mass, self.tab,
             self.rho, self.aero, fp.env, fp.cache, fp.envl, self.bufs,
         )  # fmt: skip
+
+
+class TableFastPath(FastPath):
+    """The compiled RK4 path with the tabulated aero (``aero="table"``).
+
+    Every step, held or moving, takes the table's basis at its mid-step shape
+    (:func:`table_steps`); no lattice basis is built after the table exists.
+    The diagnostics use the table's basis at the state's own shape. The parent
+    :class:`~morphgym.dynamics.fast.FastPath` (exact bases at knots) is the
+    ``aero="exact"`` path.
+    """
+
+    def __init__(self, sim, table=None, mesh="coarse"):
+        super().__init__(sim)
+        self.stepper = TableStepper(sim, table, mesh, fp=self)
+        self.table = self.stepper.table
+        self.n_table_evals = 0
+
+    def _build(self, q):
+        if not self.aero_on:
+            return self._aero
+        QF, QM, Jp, cA, Mp = self.table.basis(q, self.rho)
+        return (QF, QM, Jp, cA, Mp, True)
+
+    def advance(self, y, qc, thr, h, n_steps):
+        """As :meth:`FastPath.advance`: (y, steps done, code 0 / 3 / 4)."""
+        if h != self.stepper.h:
+            raise ValueError(f"h={h!r}: the table stepper runs at the Simulator's dt")
+        y = np.array(y, dtype=float)
+        code, done = self.stepper.step(y, np.asarray(qc, dtype=float), thr, n_steps)
+        return y, done, code
 
 
 _EMPTY_TAB = (

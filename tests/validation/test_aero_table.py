@@ -162,3 +162,33 @@ def test_bad_arguments(ac, vlm):
 def test_bad_shape(table):
     with pytest.raises(ValueError, match="q="):
         table.basis(np.zeros(3), 1.0)
+
+
+def test_table_fast_path_follows_the_exact_basis_path(ac, table):
+    """sim.step with aero from the table (TableFastPath) against the compiled path with
+    exact bases at knots: random commands every 20 ms for 2 s from trim."""
+    from morphgym.analysis.trim import trim
+    from morphgym.dynamics.control_step import TableFastPath
+    from morphgym.sim import Simulator
+
+    sims = [Simulator(ac, integrator="rk4", dt=0.01, mesh="coarse") for _ in range(2)]
+    sims[1].fast = TableFastPath(sims[1], table, mesh="coarse")
+    tr = trim(ac, 90.0, sim=sims[0])
+    rng = np.random.default_rng(11)
+    cmds = [dict(zip(ac.morph_names, tr.state.q + rng.uniform(-0.3, 0.3, 4), strict=True))
+            for _ in range(100)]  # fmt: skip
+    out = []
+    for sim in sims:
+        s = tr.state
+        E = []
+        for c in cmds:
+            s = sim.step(s, c, dt=0.02)
+            E.append(np.concatenate((s.euler, s.V_b, s.q)))
+        out.append(np.array(E))
+    d = np.abs(out[1] - out[0])
+    assert np.array_equal(out[1][:, 6:], out[0][:, 6:])  # same actuator path
+    assert np.degrees(d[:, :3].max()) < 0.1, np.degrees(d[:, :3].max())  # measured 0.02
+    assert d[:, 3:6].max() < 0.05, d[:, 3:6].max()  # m/s, measured 0.014
+    assert sims[1].fast.n_basis_builds == 0
+    with pytest.raises(ValueError, match="mesh"):
+        TableFastPath(Simulator(ac, integrator="rk4", dt=0.01, mesh="paper"), table)
