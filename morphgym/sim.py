@@ -1,4 +1,4 @@
-"""Simulator, State and History (no gymnasium here; DESIGN.md section 7).
+"""Simulator, State and History (no gymnasium here; docs/design.md section 9).
 
 >>> sim = Simulator(ac, model="full", integrator="rkm", rtol=1e-6)
 >>> hist = sim.run(state, commands, t_end=60.0, dt_out=0.01)
@@ -11,13 +11,14 @@ hold their current command (the state's ``q_cmd`` / ``throttle``).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from morphgym.dynamics.actuators import MorphActuators, ThrustLag
+from morphgym.dynamics.actuators import MorphActuators, ThrustLag, hard_stops
 from morphgym.dynamics.eom import (
     DynamicsConfig,
     Layout,
@@ -323,7 +324,7 @@ class Simulator:
     Args:
         aircraft: :class:`~morphgym.aircraft.Aircraft` with mass parts.
         aero, gravity, thrust: external loads on/off.
-        model: "full" | "inertia_only" | "rigid" (DESIGN.md section 5).
+        model: "full" | "inertia_only" | "rigid" (docs/design.md section 6).
         integrator: "rkm" (adaptive Runge-Kutta-Merson, paper) or "rk4" (fixed step ``dt``).
         rtol, atol: RK-Merson tolerances. h_max: largest adaptive step, s.
         dt: RK4 step, s.
@@ -408,6 +409,14 @@ class Simulator:
         self.eom = MorphingEOM(
             aircraft, self.vlm, self.mass_model, self.actuators, self.thrust_model, self.config
         )
+        mm = self.mass_model
+        # the arrays of the hard-stop impact (morphgym.dynamics.actuators.hard_stops),
+        # the same the compiled path's kernels get
+        self.stop_mass = (
+            mm._parent, mm._axis, mm._hinge, mm._gains, mm.X0, mm.body, mm.m, mm.coupled,
+            float(mm.delta), float(mm.mass), self.eom.J_ref.copy(),
+            {"full": 0, "inertia_only": 1, "rigid": 2}[self.config.model],
+        )  # fmt: skip
         self.final_state: State | None = None  # where the last run ended
         self.fast = None
         if integrator == "rk4" and fast:
@@ -514,15 +523,27 @@ class Simulator:
         return None
 
     def _post_step(self, t, y, q_cmd=None):
-        """After each accepted step: unit quaternion, hard actuator stops, and an
-        actuator that has settled to within 1e-12 rad and 1e-10 rad/s of its
-        (clipped) command is put exactly on it, so that the held shape is
-        bit-for-bit constant and its lattice and mass terms are reused."""
+        """After each accepted step: unit quaternion, hard stops, and an actuator that
+        has settled to within 1e-12 rad and 1e-10 rad/s of its (clipped) command is put
+        exactly on it, so that the held shape is bit-for-bit constant and its lattice
+        and mass terms are reused.
+
+        Hard stops are plastic impacts (:func:`morphgym.dynamics.actuators.hard_stops`,
+        whose docstring gives the model and why): a variable that ended the step beyond
+        a limit is put on it with its outward rate zeroed, and the body gets the
+        velocity jump (and, for the overshoot, the rotation and CM-keeping shift of O)
+        that keep the total earth-frame linear and angular momentum of the model
+        variant unchanged. One kernel for RK-Merson, exact RK4 and the compiled path
+        (:func:`morphgym.dynamics.fast.post_step`); measured in
+        ``tests/validation/test_hard_stops.py``. The settle snap moves q by < 1e-12 rad
+        and p by < 1e-10 rad/s without a reaction (a momentum error below 1e-12
+        relative)."""
         L = self.layout
         y[L.quat] /= np.linalg.norm(y[L.quat])
+        a = self.actuators
+        hard_stops(y, L.n, a.lower, a.upper, self.stop_mass)
         q = y[L.q]
         p = y[L.p]
-        self.actuators.enforce_limits(q, p)
         if q_cmd is not None:
             target = self.actuators.clip(q_cmd)
             done = (np.abs(q - target) < 1e-12) & (np.abs(p) < 1e-10)
@@ -564,6 +585,11 @@ class Simulator:
         builds); sets ``last_result`` and ``final_state``."""
         import time
 
+        if not isinstance(state, State):
+            raise TypeError(
+                f"state={state!r}: expected a morphgym State (State.rest, State.flight, "
+                f"trim(...).state or a state returned by sim.step), got {type(state).__name__}"
+            )
         for nm, v in (("t_end", t_end), ("dt_out", dt_out)):
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{nm}={v!r}: must be finite and > 0 s")
@@ -773,7 +799,17 @@ class Simulator:
         """Advance one control step of ``dt`` seconds; returns the new state.
 
         ``self.last_result.status`` tells whether the step ended early (envelope,
-        divergence); no History is built."""
+        divergence); no History is built. Bad arguments raise errors naming them:
+        TypeError for a ``state`` that is not a :class:`State` or a ``dt`` that is not
+        a real number, ValueError for ``dt`` <= 0 or not finite, for a bad field of
+        ``state`` (``state.<field>``) and for bad ``commands``."""
+        if isinstance(dt, bool) or not isinstance(dt, numbers.Real):
+            raise TypeError(
+                f"dt={dt!r}: sim.step's control step must be a real number of seconds "
+                "(finite, > 0)"
+            )
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt={dt!r}: sim.step's control step must be finite and > 0 s")
         self._integrate(state, commands, dt, dt, False)
         return self.final_state
 

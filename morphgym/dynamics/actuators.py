@@ -1,14 +1,68 @@
-"""Actuator models (paper eqs. 21-22; DESIGN.md section 4).
+"""Actuator models (paper eqs. 21-22; docs/design.md sections 8 and 11) and the hard stops.
 
 Small components in the PyFlyt style (``reset`` / ``state`` / ``update``) that
 also expose their continuous-time derivative, because the simulator integrates
 actuator states together with the rigid-body states.
+
+Hard stops (:func:`hard_stops`): a plastic impact
+------------------------------------------------
+A wing that reaches its hinge limit is stopped by forces between the wing and
+the airframe: internal forces, so the total linear and angular momentum of the
+aircraft are unchanged across the stop. The stop is modelled as a plastic
+impact: the stopped variable's rate jumps to zero (only an outward rate; an
+inward one is kept) and the body's ``V_b`` and ``omega_b`` get the velocity jump
+that keeps the total earth-frame momenta ``P_e = C m (V_b + omega x d + d')``
+and ``H_e = R_e x P_e + C (J omega + h_rel + m d x V_b)`` (about the fixed earth
+origin) unchanged. The jump solves the EOM's own symmetric 6x6 mass matrix
+``[[m I, -m [d]x], [m [d]x, J]]`` with the change of the morphing contributions
+(``m d'``, ``h_rel``) on the right-hand side. Why an impact and not a stiff
+dissipative stop force seen through pdot:
+
+- accuracy: the jump conserves both momenta to rounding (measured 1e-14 to
+  2e-12 of the peak morphing momentum across the stops), independent of the
+  step size; a penalty force conserves them only as well as the integrator
+  resolves its contact transient;
+- stiffness: a stop stiff enough to hold the limit within 1e-3 rad at the
+  actuators' 20 rad/s needs a contact frequency of several hundred rad/s,
+  which bounds RK4's step (stability ``h < 2.8 / w_contact``, a few ms) and
+  makes RK-Merson crawl through every contact; the RL path's fixed 5 ms RK4
+  step would go unstable;
+- the compiled path's look-ahead (``fast.predict_mid_shapes``) relies on the
+  actuator trajectories not depending on the body state: the impact changes
+  only (V_b, omega_b, attitude, R_e), never q or p beyond the clamp that the
+  prediction already reproduces operation for operation;
+- determinism: one closed-form correction after the step, no event iteration.
+
+Overshoot within a step. The step that crosses a limit ends beyond it by
+``dq`` (at most about ``h |p|``). Clamping q back is an instantaneous shape
+change at fixed momentum, which (i) moves the body by the integral of the
+local connection along the clamp (the same 6x6 solve with the shape rate
+``dq`` over unit time, midpoint rule: error O(dq^3)), applied as a body-axes
+rotation of the attitude, (ii) keeps the system CM's earth position (R_e is
+reset so that ``R_e + C d`` is unchanged), and (iii) keeps both momenta (the
+velocity solve at the clamped shape and the new attitude). What remains is the
+time shift of the impact within the step, a second-order error O(dq h); against
+an independent multibody model with event-located stops the attitude agrees to
+5e-11 to 3e-9 rad (RK-Merson rtol 1e-11, RK4 and the compiled path at 0.5 ms;
+``tests/validation/test_hard_stops.py``).
+
+Model variants. The correction always uses the variant's own momenta, the
+quantities its EOM conserves: "full" as above; "inertia_only" (CM held at O, no
+h_rel) conserves ``C m V_b`` and ``C J(q) omega``: zeroing a rate changes
+neither, so there is no velocity jump, and the clamp of q keeps ``J omega``
+(omega_b becomes ``J(q_limit)^-1 J(q) omega``); "rigid" (J frozen) conserves
+``m V_b`` and ``J_ref omega``: the stop changes q and p only. Neither variant's
+EOM conserves the true momentum of the moving parts, with or without stops.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
+
+from morphgym.dynamics.mass import lumps_fd_derivatives_of, lumps_rates
 
 
 @njit(cache=True)
@@ -24,13 +78,176 @@ def pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, out):
         out[i] = a
 
 
+@njit(cache=True)
+def _variant_terms(q, p, mass):
+    """(J (3, 3), d, dd, h_rel (3,)) of the EOM variant at shape q and rates p: the
+    terms of its momenta. mass as in :func:`hard_stops`."""
+    parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model = mass
+    n = q.shape[0]
+    d = np.zeros(3)
+    dd = np.zeros(3)
+    h = np.zeros(3)
+    if model == 2:
+        return J_ref.copy(), d, dd, h
+    L = X0.shape[0]
+    X = np.empty((L, 3))
+    dX = np.zeros((n, L, 3))
+    HX = np.zeros((n, n, L, 3))
+    Jo = np.empty((3, 3))
+    dJ = np.zeros((n, 3, 3))
+    HJ = np.zeros((n, n, 3, 3))
+    need = np.zeros(n, dtype=np.uint8)
+    if model == 0:
+        for i in range(n):
+            need[i] = 1 if p[i] != 0.0 else 0
+    lumps_fd_derivatives_of(
+        parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo, dJ, HJ
+    )
+    if model == 1:
+        return Jo, d, dd, h
+    vec = np.empty((5, 3))
+    Vl = np.empty((L, 3))
+    Al = np.empty((L, 3))
+    Jdot = np.empty((3, 3))
+    lumps_rates(X, dX, HX, dJ, m, p, np.zeros(n), Vl, Al, vec, Jdot)
+    for a in range(3):
+        d[a] = vec[0, a]
+        dd[a] = vec[1, a]
+        h[a] = vec[3, a]
+    return Jo, d, dd, h
+
+
+@njit(cache=True)
+def _twist_for(m, J, d, rt, rr):
+    """(V, omega) solving [[m I, -m [d]x], [m [d]x, J]] (V, omega) = (rt, rr), by the
+    block elimination of the EOM: (J + m [d]x [d]x) omega = rr - d x rt (the inertia
+    about the CM), V = rt / m + d x omega."""
+    A = J.copy()
+    dd2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    for a in range(3):
+        A[a, a] -= m * dd2
+        for b in range(3):
+            A[a, b] += m * d[a] * d[b]
+    b = rr - np.cross(d, rt)
+    w = np.linalg.solve(A, b)
+    V = rt / m + np.cross(d, w)
+    return V, w
+
+
+@njit(cache=True)
+def _dcm(qt):
+    w, x, y, z = qt[0], qt[1], qt[2], qt[3]
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@njit(cache=True)
+def variant_momenta(y, n, mass):
+    """Total linear momentum P_e and angular momentum H_e about the earth origin (earth
+    axes) of state y as the EOM variant defines them (module docstring), and the CM's
+    earth position: (P_e, H_e, R_cm_e)."""
+    q = y[13 : 13 + n].copy()
+    p = y[13 + n : 13 + 2 * n].copy()
+    m = mass[9]
+    J, d, dd, h = _variant_terms(q, p, mass)
+    C = _dcm(y[3:7])
+    V = y[7:10].copy()
+    w = y[10:13].copy()
+    P_e = C @ (m * (V + np.cross(w, d) + dd))
+    R = y[0:3].copy()
+    H_e = np.cross(R, P_e) + C @ (J @ w + h + m * np.cross(d, V))
+    return P_e, H_e, R + C @ d
+
+
+@njit(cache=True)
+def hard_stops(y, n, lower, upper, mass):
+    """Plastic impact of every morph variable at or beyond a hard stop, on the full
+    state y (layout of :class:`morphgym.dynamics.eom.Layout`) in place (see the module
+    docstring). Returns how many variables were stopped (0: y untouched).
+
+    A variable stops when it lies beyond a limit, or on it with an outward rate. Its q
+    is clamped to the limit and an outward rate zeroed; the body is rotated by the
+    clamp's shape change at fixed momentum, R_e keeps the CM's earth position, and
+    (V_b, omega_b) keep the variant's P_e and H_e. mass = (parent, axis, hinge, gains,
+    X0, body, m, coupled, delta, m_tot, J_ref, model) as in the compiled path, model
+    0 full, 1 inertia_only, 2 rigid.
+    """
+    stopped = 0
+    for i in range(n):
+        qi = y[13 + i]
+        pi = y[13 + n + i]
+        if (
+            qi > upper[i]
+            or qi < lower[i]
+            or (qi == upper[i] and pi > 0.0)
+            or (qi == lower[i] and pi < 0.0)
+        ):
+            stopped += 1
+    if stopped == 0:
+        return 0
+    m = mass[9]
+    q0 = y[13 : 13 + n].copy()
+    P_e, H_e, R_cm = variant_momenta(y, n, mass)
+    q1 = q0.copy()
+    p1 = y[13 + n : 13 + 2 * n].copy()
+    dq = np.zeros(n)
+    for i in range(n):
+        if q1[i] >= upper[i]:
+            q1[i] = upper[i]
+            if p1[i] > 0.0:
+                p1[i] = 0.0
+        elif q1[i] <= lower[i]:
+            q1[i] = lower[i]
+            if p1[i] < 0.0:
+                p1[i] = 0.0
+        dq[i] = q1[i] - q0[i]
+    qt = y[3:7].copy()
+    if mass[11] == 0 and np.any(dq != 0.0):
+        # the clamp is a shape change over no time at fixed momentum: the body turns by
+        # the local connection integrated along it (midpoint rule), the momentum part
+        # of the motion needs time and contributes nothing
+        Jm, dm, ddm, hm = _variant_terms(0.5 * (q0 + q1), dq, mass)
+        _, th = _twist_for(m, Jm, dm, -m * ddm, -hm)
+        a = math.sqrt(th[0] * th[0] + th[1] * th[1] + th[2] * th[2])
+        if a > 0.0:
+            c = math.cos(0.5 * a)
+            s = math.sin(0.5 * a) / a
+            e = np.array([c, s * th[0], s * th[1], s * th[2]])
+            w0, x0, y0, z0 = qt[0], qt[1], qt[2], qt[3]
+            qt[0] = w0 * e[0] - x0 * e[1] - y0 * e[2] - z0 * e[3]
+            qt[1] = w0 * e[1] + x0 * e[0] + y0 * e[3] - z0 * e[2]
+            qt[2] = w0 * e[2] - x0 * e[3] + y0 * e[0] + z0 * e[1]
+            qt[3] = w0 * e[3] + x0 * e[2] - y0 * e[1] + z0 * e[0]
+            qt /= math.sqrt(qt[0] ** 2 + qt[1] ** 2 + qt[2] ** 2 + qt[3] ** 2)
+    J1, d1, dd1, h1 = _variant_terms(q1, p1, mass)
+    C1 = _dcm(qt)
+    R1 = R_cm - C1 @ d1
+    rt = C1.T @ P_e - m * dd1
+    rr = C1.T @ (H_e - np.cross(R1, P_e)) - h1
+    V1, w1 = _twist_for(m, J1, d1, rt, rr)
+    y[0:3] = R1
+    y[3:7] = qt
+    y[7:10] = V1
+    y[10:13] = w1
+    y[13 : 13 + n] = q1
+    y[13 + n : 13 + 2 * n] = p1
+    return stopped
+
+
 class MorphActuators:
     """Second-order model per morph variable: ``pdot = -2 xi w p - w^2 (q - q_c)``, ``qdot = p``.
 
     Commands are clipped to each variable's position limits (documented, not
     an error: a controller may ask for more than the hinge allows). Position
-    limits are hard stops: :meth:`enforce_limits` puts q back on the limit and
-    zeroes an outward rate (the simulator calls it after every accepted step).
+    limits are hard stops. On the aircraft they are plastic impacts that keep the
+    total momenta (:func:`hard_stops`, called by the simulator after every accepted
+    step on every path); :meth:`enforce_limits` is the actuator alone on a test
+    bench (its mount absorbs the impulse): q back on the limit, outward rate zeroed.
     An optional rate limit caps |p|: the acceleration that would push |p| past
     it is removed.
 
@@ -72,7 +289,9 @@ class MorphActuators:
         return out
 
     def enforce_limits(self, q: np.ndarray, p: np.ndarray) -> bool:
-        """Clamp q to its limits in place, zero outward rates; True if anything changed."""
+        """Clamp q to its limits in place, zero outward rates; True if anything changed.
+
+        The actuator alone (no body to react on): the simulator uses :func:`hard_stops`."""
         lo = q < self.lower
         hi = q > self.upper
         if not (lo.any() or hi.any()):

@@ -2,10 +2,10 @@
 
 Everything a step needs lives in flat arrays: actuators (eqs. 21-22), the
 mass lumps and their q-derivatives (eqs. 25-31, central differences), the
-equations of motion (DESIGN.md section 5) and the aerodynamic loads from the
+equations of motion (docs/design.md section 6) and the aerodynamic loads from the
 exact quadratic basis of a frozen lattice shape (:mod:`morphgym.aero.basis`).
 
-Fast-path approximation (DESIGN.md section 6): within one RK4 step the
+Fast-path approximation (docs/design.md section 9): within one RK4 step the
 lattice keeps the shape predicted for the middle of the step,
 ``q + h/2 p + h^2/8 pdot``; the morphing velocity in the boundary condition
 and all inertial terms stay exact at every stage. A held shape gets the exact
@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from morphgym.aero.basis import basis_loads_into, direct_basis
-from morphgym.dynamics.actuators import pdot_into
+from morphgym.dynamics.actuators import hard_stops, pdot_into
 from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
 from morphgym.dynamics.mass import lumps_fd_derivatives_of, lumps_rates
 
@@ -198,22 +198,18 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
 
 
 @njit(cache=True)
-def post_step(y, qc, n, lower, upper):
-    """Unit quaternion, hard stops, settled-actuator snap (as Simulator._post_step)."""
+def post_step(y, qc, n, lower, upper, mass):
+    """Unit quaternion, hard stops, settled-actuator snap (as Simulator._post_step).
+
+    The stops are the momentum-conserving plastic impact of
+    :func:`morphgym.dynamics.actuators.hard_stops`: it changes q and p exactly as
+    :func:`predict_mid_shapes` assumes (clamp, outward rate zeroed) and otherwise
+    only the body's state, so the actuator trajectories stay independent of it."""
     s = np.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2 + y[6] ** 2)
     for k in range(3, 7):
         y[k] /= s
+    hard_stops(y, n, lower, upper, mass)
     for i in range(n):
-        qi = y[13 + i]
-        pi = y[13 + n + i]
-        if qi < lower[i]:
-            y[13 + i] = lower[i]
-            if pi < 0.0:
-                y[13 + n + i] = 0.0
-        elif qi > upper[i]:
-            y[13 + i] = upper[i]
-            if pi > 0.0:
-                y[13 + n + i] = 0.0
         c = min(max(qc[i], lower[i]), upper[i])
         if abs(y[13 + i] - c) < 1e-12 and abs(y[13 + n + i]) < 1e-10:
             y[13 + i] = c
@@ -238,7 +234,7 @@ def _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
     rhs_into(ys, qc, thr, act, thrust, mass, aero, env, cache, ws, k4)
     for i in range(ny):
         y_new[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    post_step(y_new, qc, qc.shape[0], act[2], act[3])
+    post_step(y_new, qc, qc.shape[0], act[2], act[3], mass)
 
 
 @njit(cache=True)
@@ -376,13 +372,14 @@ def predict_mid_shapes(y, qc, h, m, act):
         for i in range(n):
             qn = q[i] + (h / 6.0) * (p[i] + 2.0 * v2[i] + 2.0 * v3[i] + p2[i])
             pn = p[i] + (h / 6.0) * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
-            if qn < lower[i]:
-                qn = lower[i]
-                if pn < 0.0:
-                    pn = 0.0
-            elif qn > upper[i]:
+            # the q, p part of hard_stops (the rest of its impact is the body's)
+            if qn >= upper[i]:
                 qn = upper[i]
                 if pn > 0.0:
+                    pn = 0.0
+            elif qn <= lower[i]:
+                qn = lower[i]
+                if pn < 0.0:
                     pn = 0.0
             c = min(max(qc[i], lower[i]), upper[i])
             if abs(qn - c) < 1e-12 and abs(pn) < 1e-10:
@@ -555,7 +552,7 @@ LOOKAHEAD = 16  # steps of predicted mid-step shapes that judge a new segment
 class FastPath:
     """Owns the flat arrays of the compiled path for one Simulator.
 
-    Lattice bases while the wings move (DESIGN.md section 6): exact bases are
+    Lattice bases while the wings move (docs/design.md section 9): exact bases are
     built at three *knots* on a straight segment of the shape's path, ``seg_len``
     (rad, infinity norm) apart and ahead of the motion; a shape on the segment
     (within ``shape_tol`` rad of it) gets the quadratic interpolation of the three

@@ -315,3 +315,60 @@ def test_deterministic(ac, tr90, integrator, fast):
             h1.n_steps,
             h1.status,
         )
+
+
+# ---------------------------------------------------------------------------- sim.step's arguments
+@pytest.mark.parametrize("dt", [-0.02, 0.0, -0.0, NAN, INF, -INF])
+def test_step_bad_dt_value_names_dt(ac, free_sim, dt):
+    """sim.step(state, commands, dt): a dt <= 0 or not finite is reported as ``dt``
+    (not as the t_end of the run it calls), with the value and the allowed range."""
+    with pytest.raises(ValueError, match=match(f"dt={dt!r}", "sim.step", "finite and > 0 s")):
+        free_sim.step(State.rest(ac), None, dt)
+
+
+@pytest.mark.parametrize("dt", ["0.02", None, True, [0.02], np.array([0.02])])
+def test_step_bad_dt_type_names_dt(ac, free_sim, dt):
+    with pytest.raises(TypeError, match=match(f"dt={dt!r}", "real number of seconds", "> 0")):
+        free_sim.step(State.rest(ac), None, dt)
+
+
+def test_step_accepts_numpy_and_int_dt(ac, free_sim):
+    """np.float64 and int durations are real numbers: accepted (same result as float)."""
+    a = free_sim.step(State.rest(ac), {"gull_left": 0.6}, np.float64(0.02))
+    b = free_sim.step(State.rest(ac), {"gull_left": 0.6}, 0.02)
+    assert np.array_equal(a.q, b.q) and a.t == b.t == 0.02
+    c = free_sim.step(State.rest(ac), None, 1)
+    assert c.t == 1.0
+
+
+@pytest.mark.parametrize("state", [None, 0.0, "rest", {"q": [0.5] * 4}])
+def test_step_bad_state_type_names_state(ac, free_sim, state):
+    """state=None used to end in an AttributeError deep inside; now a TypeError naming
+    ``state`` and what is expected (also for sim.run)."""
+    with pytest.raises(TypeError, match=match(f"state={state!r}", "expected a morphgym State")):
+        free_sim.step(state, None, 0.02)
+    with pytest.raises(TypeError, match=match(f"state={state!r}", "expected a morphgym State")):
+        free_sim.run(state, None, t_end=0.02)
+
+
+def test_step_state_vector_instead_of_state(ac, free_sim):
+    with pytest.raises(TypeError, match=match("state=array(", "got ndarray")):
+        free_sim.step(State.rest(ac).vector(), None, 0.02)
+
+
+def test_step_bad_state_field_names_the_field(ac, free_sim):
+    st = State.rest(ac)
+    st.omega_b = np.array([0.0, NAN, 0.0])
+    with pytest.raises(ValueError, match=match("state.omega_b=", "must be finite")):
+        free_sim.step(st, None, 0.02)
+    st = State.rest(ac)
+    st.q = np.array([0.5, 0.5, 0.0])
+    with pytest.raises(ValueError, match=match("state.q", "expected 4 values")):
+        free_sim.step(st, None, 0.02)
+
+
+@pytest.mark.parametrize(("commands", "fragments"), COMMAND_CASES)
+def test_step_bad_commands_name_commands(ac, free_sim, commands, fragments):
+    """Bad commands to sim.step name ``commands`` as they do for sim.run."""
+    with pytest.raises(ValueError, match=match(*fragments)):
+        free_sim.step(State.rest(ac), commands, 0.02)

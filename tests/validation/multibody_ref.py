@@ -1,18 +1,18 @@
 r"""Independent multibody reference for the morphing-dynamics tests.
 
 Everything here is computed from ``aircraft.multibody()`` (the rigid-part tree,
-DESIGN.md section 7) and the actuator parameters of ``aircraft.morph_vars``
+docs/design.md section 5) and the actuator parameters of ``aircraft.morph_vars``
 (omega, zeta, lower, upper) only. No morphgym dynamics, mass or kinematics code
 is imported or reused: the kinematics (Rodrigues rotations down the joint tree),
 the mass properties and both free-floating integrators below are written from
-scratch. The project's EOM (DESIGN.md section 5) is a single deforming body with
+scratch. The project's EOM (docs/design.md section 6) is a single deforming body with
 the paper's morphing terms M1-M4 / F1-F4 built from point-mass lumps and
 finite-difference shape derivatives; this module is a genuine multibody model
 (one rigid body per part, exact joint-chain velocities) and never forms those
 terms, so agreement between the two is a real check.
 
-Frames and conventions (DESIGN.md section 1)
----------------------------------------------
+Frames and conventions (docs/design.md section 1)
+-------------------------------------------------
 Earth frame NED; root (body) frame x forward, y right, z down, origin O. The
 attitude ``quat`` is a unit quaternion, scalar first, body -> earth, with
 direction cosine matrix ``C`` (v_e = C v_b). Euler angles are 3-2-1 (yaw psi,
@@ -73,6 +73,16 @@ the actuator law (paper eqs. 21-22)
 velocity is not an integrated state here because the momentum map gives it
 algebraically at every instant; integrating R0 from it and checking that the
 system CM moves on the straight line R_cm(0) + P0 t / M is then a real test.
+
+Hard stops (``stops=True``, momentum method)
+--------------------------------------------
+A variable that reaches a limit is stopped there in a plastic impact: the
+crossing is located as a solve_ivp event, its rate set to 0 and the variable
+locked (q' = p' = 0) until its unclipped command comes back inside the limit
+(the actuator law then pulls it off the stop). The momentum map needs nothing
+more: (V_b, omega) follow from (q, p) and the conserved (P0, H0) at every
+instant, so the body's velocity jump at the stop is the momentum-conserving
+one by construction. The integration restarts at every event.
 
 Newton-Euler (second, independent method)
 -----------------------------------------
@@ -422,6 +432,17 @@ class MultibodyRef:
         qc = np.asarray(qc, dtype=float).reshape(self.n)
         return np.clip(qc, self.lower, self.upper)
 
+    def raw_commands(self, command_fn: Callable, t: float, q_hold) -> np.ndarray:
+        """Unclipped command vector at t (see :meth:`commands`)."""
+        qc = command_fn(t)
+        if isinstance(qc, Mapping):
+            out = np.array(q_hold, dtype=float, copy=True)
+            for key, val in qc.items():
+                if key in self.morph_names:
+                    out[self.morph_names.index(key)] = float(val)
+            qc = out
+        return np.asarray(qc, dtype=float).reshape(self.n)
+
     def pdot(self, q, p, qc) -> np.ndarray:
         """Actuator law (paper eqs. 21-22): pdot = -2 zeta w p - w^2 (q - q_c)."""
         return -2.0 * self.zeta * self.omega * p - self.omega**2 * (q - qc)
@@ -487,6 +508,8 @@ class MultibodyRef:
         rtol: float = 1e-12,
         atol: float = 1e-12,
         max_step: float = np.inf,
+        stops: bool = False,
+        breaks=None,
     ) -> dict:
         """Free-floating simulation with actuator-driven morphing; see :func:`run_reference`."""
         n = self.n
@@ -508,7 +531,14 @@ class MultibodyRef:
         def qc_at(t):
             return self.commands(command_fn, t, q0)
 
-        if method == "momentum":
+        if stops and method != "momentum":
+            raise ValueError("stops=True needs method='momentum'")
+        if method == "momentum" and stops:
+            y0 = np.concatenate([quat0, R0_e, q0, p0])
+            sol = self._stopped_segments(
+                command_fn, q0, P0, H0, y0, float(t_end), t_eval, rtol, atol, max_step, breaks
+            )
+        elif method == "momentum":
 
             def rhs(t, y):
                 quat, R0, q, p = y[:4], y[4:7], y[7 : 7 + n], y[7 + n :]
@@ -532,18 +562,19 @@ class MultibodyRef:
         else:
             raise ValueError(f"method={method!r}; allowed: momentum, newton_euler")
 
-        sol = solve_ivp(
-            rhs,
-            (0.0, float(t_end)),
-            y0,
-            method="DOP853",
-            rtol=rtol,
-            atol=atol,
-            t_eval=t_eval,
-            max_step=max_step,
-        )
-        if not sol.success:
-            raise RuntimeError(sol.message)
+        if not (method == "momentum" and stops):
+            sol = solve_ivp(
+                rhs,
+                (0.0, float(t_end)),
+                y0,
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+                t_eval=t_eval,
+                max_step=max_step,
+            )
+            if not sol.success:
+                raise RuntimeError(sol.message)
         nt = sol.t.size
         out = {
             "t": sol.t,
@@ -581,6 +612,126 @@ class MultibodyRef:
             out["P_e"][i] = P_e
             out["euler"][i] = euler_321(quat)
         out["P0_e"], out["H0_e"], out["nfev"] = P0, H0, sol.nfev
+        out["stop_events"] = getattr(sol, "stop_events", [])
+        return out
+
+    def _stopped_segments(
+        self, command_fn, q0, P0, H0, y0, t_end, t_eval, rtol, atol, max_step, breaks=None
+    ):
+        """Momentum-map integration with plastic hard stops (module docstring): DOP853
+        between events and command breaks (times where the command may jump, e.g. a
+        command held over control steps); returns an object with t, y (as solve_ivp's),
+        nfev and stop_events [(t, variable index, "stop" | "release")]."""
+        n = self.n
+        lo, hi = self.lower, self.upper
+        locked = np.zeros(n, dtype=int)  # 0 free, +1 on the upper stop, -1 on the lower
+        seg = [0.0, t_end]  # the current stretch between breaks
+
+        def t_cmd(t):
+            # the command of this stretch: at its end point a jump belongs to the next one
+            return t if breaks is None else min(t, seg[0] + (1.0 - 1e-6) * (seg[1] - seg[0]))
+
+        def rhs(t, y):
+            quat, R0, q, p = y[:4], y[4:7], y[7 : 7 + n], y[7 + n :]
+            V_b, om = self.solve_twist(quat, R0, q, p, P0, H0)
+            C = dcm_from_quat(quat)
+            qd = 0.5 * quat_mul(quat, np.concatenate([[0.0], om]))
+            pd = self.pdot(q, p, self.commands(command_fn, t_cmd(t), q0))
+            qdot = p.copy()
+            qdot[locked != 0] = 0.0
+            pd[locked != 0] = 0.0
+            return np.concatenate([qd, C @ V_b, qdot, pd])
+
+        def make_events():
+            evs = []
+            for i in range(n):
+                if locked[i] == 0:
+                    for lim, direction in ((hi[i], 1.0), (lo[i], -1.0)):
+                        ev = lambda t, y, i=i, lim=lim: y[7 + i] - lim  # noqa: E731
+                        ev.terminal, ev.direction = True, direction
+                        evs.append((ev, i, "stop"))
+                else:
+                    lim = hi[i] if locked[i] > 0 else lo[i]
+                    ev = lambda t, y, i=i, lim=lim: (  # noqa: E731
+                        self.raw_commands(command_fn, t_cmd(t), q0)[i] - lim
+                    )
+                    ev.terminal, ev.direction = True, -float(locked[i])
+                    evs.append((ev, i, "release"))
+            return evs
+
+        ts, ys, events, nfev = [], [], [], 0
+        t0, y = 0.0, np.array(y0, dtype=float)
+        brk = np.asarray(breaks if breaks is not None else [], dtype=float)
+        while True:
+            evs = make_events()
+            later = brk[brk > t0 + 1e-12]
+            t1 = min(float(later[0]), t_end) if later.size else t_end
+            seg[0], seg[1] = t0, t1
+            te = t_eval[(t_eval >= t0) & (t_eval <= t1)]
+            if ts:
+                te = te[te > ts[-1]]
+            # t1 is always evaluated (the restart state), recorded only if asked for
+            te_solve = te if (te.size and te[-1] == t1) else np.append(te, t1)
+            sol = solve_ivp(
+                rhs, (t0, t1), y, method="DOP853", rtol=rtol, atol=atol, t_eval=te_solve,
+                max_step=max_step, events=[e[0] for e in evs],
+            )  # fmt: skip
+            if not sol.success:
+                raise RuntimeError(sol.message)
+            nfev += sol.nfev
+            tt = np.asarray(sol.t, dtype=float).reshape(-1)
+            keep = np.isin(tt, te)
+            ts.extend(tt[keep].tolist())
+            ys.extend(np.asarray(sol.y, dtype=float).reshape(y.size, -1).T[keep].tolist())
+            if sol.status != 1:
+                if t1 >= t_end:
+                    break
+                # a command break: restart there (the command may jump; a held command
+                # that comes back inside a limit releases its variable here)
+                t0, y = t1, np.array(sol.y[:, -1], dtype=float)
+                later = brk[brk > t0 + 1e-12]
+                seg[0], seg[1] = t0, (min(float(later[0]), t_end) if later.size else t_end)
+                raw = self.raw_commands(command_fn, t_cmd(t0), q0)
+                for j in range(n):
+                    lim = hi[j] if locked[j] > 0 else lo[j]
+                    if locked[j] != 0 and locked[j] * (raw[j] - lim) < 0.0:
+                        locked[j] = 0
+                        events.append((t0, j, "release"))
+                continue
+            hit = [k for k in range(len(evs)) if sol.t_events[k].size]
+            k = hit[0]
+            t0 = float(sol.t_events[k][0])
+            y = np.array(sol.y_events[k][0], dtype=float)
+            _, i, kind = evs[k]
+            if kind == "release":
+                locked[i] = 0
+                events.append((t0, i, kind))
+            # every free variable on a stop (within the event's root tolerance) and moving
+            # outward stops now: simultaneous stops are one event
+            raw = self.raw_commands(command_fn, t_cmd(t0), q0)
+            for j in range(n):
+                if locked[j] != 0:
+                    continue
+                qj, pj = y[7 + j], y[7 + n + j]
+                for lim, sgn in ((hi[j], 1), (lo[j], -1)):
+                    if abs(qj - lim) <= 1e-9 and (sgn * pj > 0.0 or (j == i and kind == "stop")):
+                        y[7 + j] = lim
+                        y[7 + n + j] = 0.0
+                        # stays on the stop only while the command lies beyond it
+                        if sgn * (raw[j] - lim) >= 0.0:
+                            locked[j] = sgn
+                        events.append((t0, j, "stop"))
+            if t0 >= t_end:
+                break
+
+        class _Sol:
+            pass
+
+        out = _Sol()
+        out.t = np.array(ts)
+        out.y = np.array(ys).T
+        out.nfev = nfev
+        out.stop_events = events
         return out
 
 
@@ -600,6 +751,8 @@ def run_reference(
     method: str = "momentum",
     rtol: float = 1e-12,
     atol: float = 1e-12,
+    stops: bool = False,
+    breaks=None,
 ) -> dict:
     """Free-floating (no aero, gravity or thrust) reference run of a morphing aircraft.
 
@@ -618,6 +771,9 @@ def run_reference(
         t_eval: output times (default 0, dt_out, ..., <= t_end).
         method: "momentum" (momentum map, default) or "newton_euler".
         rtol, atol: solve_ivp (DOP853) tolerances.
+        stops: plastic hard stops at the limits (momentum method; module docstring).
+        breaks: with stops, times where command_fn may jump (the integration restarts
+            there instead of stepping through the discontinuity).
 
     Returns:
         dict with arrays over the output times: t (nt,), quat (nt, 4), q, p (nt, n),
@@ -646,4 +802,6 @@ def run_reference(
         method=method,
         rtol=rtol,
         atol=atol,
+        stops=stops,
+        breaks=breaks,
     )
