@@ -64,13 +64,25 @@ def run_env(steps: int, seed: int, **kw) -> dict:
             env.reset()
     env.reset(seed=seed)
     sim = u.sim
-    t_step = _Timer(sim, "step")
     t_build = _Timer(sim.fast, "_build")
     t_exact = _Timer(sim.eom, "_aero")
     t_diag = _Timer(u, "_diagnostics")
+    aero_in_step = [0.0]
+    inner = sim.step
+
+    def step_and_count(*a, **kw):
+        a0 = t_build.total + t_exact.total
+        try:
+            return inner(*a, **kw)
+        finally:
+            aero_in_step[0] += t_build.total + t_exact.total - a0
+
+    sim.step = step_and_count
+    t_step = _Timer(sim, "step")
     builds0 = sim.fast.n_basis_builds
     resets = 0
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for _ in range(steps):
         a = rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
         _, _, te, tr, _ = env.step(a)
@@ -78,6 +90,7 @@ def run_env(steps: int, seed: int, **kw) -> dict:
             resets += 1
             env.reset()
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     # resets are outside the per-step split: time them separately
     t_reset_total = 0.0
     for _ in range(5):
@@ -87,21 +100,25 @@ def run_env(steps: int, seed: int, **kw) -> dict:
     reset_s = t_reset_total / 5
     for t in (t_step, t_build, t_diag, t_exact):
         t.undo()
+    del sim.step  # the counting wrapper (an instance attribute over the method)
     aero = t_build.total + t_exact.total
     step_wall = wall - resets * reset_s
     sim_s = t_step.total
     diag_s = t_diag.total
     python_s = step_wall - sim_s - diag_s
-    # the aero time is spent inside sim.step or inside the diagnostics
+    # aero time is spent inside sim.step or inside the diagnostics: the shares below add
+    # up to 1 (aero; the rest of sim.step; the rest of the diagnostics; Python outside both)
     out = {
         "steps": steps,
         "episodes_reset": resets,
         "steps_per_s": steps / wall,
+        # CPU time of this process: on a shared machine less inflated by other load
+        "steps_per_cpu_s": steps / cpu,
         "us_per_step": 1e6 * step_wall / steps,
         "reset_ms": 1e3 * reset_s,
         "share_aero": aero / step_wall,
-        "share_eom_and_sim": (sim_s + diag_s - aero) / step_wall,
-        "share_diagnostics": diag_s / step_wall,
+        "share_eom_and_sim": (sim_s - aero_in_step[0]) / step_wall,
+        "share_diagnostics": (diag_s - (aero - aero_in_step[0])) / step_wall,
         "share_env_python": python_s / step_wall,
         "env_python_us_per_step": 1e6 * python_s / steps,
         "sim_step_us": 1e6 * sim_s / steps,
@@ -113,10 +130,11 @@ def run_env(steps: int, seed: int, **kw) -> dict:
 
 
 def env_python_overhead(steps: int, seed: int) -> dict:
-    """The env's own Python per step: ``_advance`` (the one physics call) replaced by a stub
-    returning a fixed flight state, so that nothing but the env's code is timed; with
-    step_diagnostics off (the diagnostics are physics) and the bare env (no wrappers), then
-    through gym.make's wrappers."""
+    """The env's own Python per step (CPU time, best of 7 blocks).
+
+    ``_advance`` (the one physics call) is replaced by a stub returning a fixed flight
+    state, so that nothing but the env's code is timed; step_diagnostics off (the
+    diagnostics are physics); the bare env (no wrappers), then through gym.make's."""
     out = {}
     for label, wrapped in (("bare", False), ("gym_make", True)):
         env = gym.make("MorphingGullWing-v0", step_diagnostics=False)
@@ -128,22 +146,35 @@ def env_python_overhead(steps: int, seed: int) -> dict:
         u._advance = lambda cmd, st=st: (st.copy(), "ok")
         rng = np.random.default_rng(seed)
         acts = rng.uniform(-1, 1, (steps, 5)).astype(np.float32)
-        best = np.inf
-        for _ in range(5):
+        pend = gym.make("Pendulum-v1").unwrapped
+        pend.reset(seed=seed)
+        pa = np.array([0.5], np.float32)
+        best, best_p = np.inf, np.inf
+        # blocks of the env and of Pendulum-v1 interleaved: on a shared machine the load
+        # changes from second to second, and the ratio is the robust figure
+        for _ in range(7):
             env.reset(seed=seed)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for a in acts:
                 stepper.step(a)
-            best = min(best, (time.perf_counter() - t0) / steps)
+            best = min(best, (time.process_time() - t0) / steps)
+            t0 = time.process_time()
+            for _ in range(steps):
+                pend.step(pa)
+            best_p = min(best_p, (time.process_time() - t0) / steps)
         out[label] = 1e6 * best
+        out[f"pendulum_us_{label}"] = 1e6 * best_p
     # the stub's own cost (State.copy) is in the figure: subtract it
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        st.copy()
-    stub = 1e6 * (time.perf_counter() - t0) / steps
+    stub = np.inf
+    for _ in range(7):
+        t0 = time.process_time()
+        for _ in range(steps):
+            st.copy()
+        stub = min(stub, 1e6 * (time.process_time() - t0) / steps)
     out["stub_us"] = stub
     out["env_python_us"] = out["bare"] - stub
     out["env_python_via_gym_make_us"] = out["gym_make"] - stub
+    out["env_python_in_pendulum_steps"] = out["env_python_us"] / out["pendulum_us_bare"]
     return out
 
 
@@ -199,16 +230,18 @@ def cold_start(workers: int) -> dict:
     return out
 
 
-def run_pendulum(steps: int, seed: int) -> float:
+def run_pendulum(steps: int, seed: int) -> tuple[float, float]:
+    """Pendulum-v1 through gym.make with random actions: (steps per wall s, per CPU s)."""
     env = gym.make("Pendulum-v1")
     env.reset(seed=seed)
     env.action_space.seed(seed)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for _ in range(steps):
         _, _, te, tr, _ = env.step(env.action_space.sample())
         if te or tr:
             env.reset()
-    return steps / (time.perf_counter() - t0)
+    return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0)
 
 
 def main(argv=None):
@@ -224,13 +257,14 @@ def main(argv=None):
     res["no_diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=False)
     res["python_overhead"] = env_python_overhead(1000, args.seed)
     res["env_python_us_per_step"] = res["python_overhead"]["env_python_us"]
-    res["pendulum_steps_per_s"] = run_pendulum(20000, args.seed)
+    res["pendulum_steps_per_s"], res["pendulum_steps_per_cpu_s"] = run_pendulum(20000, args.seed)
     res["steps_per_s"] = res["default"]["steps_per_s"]
     res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
     for k in ("default", "no_diagnostics"):
         r = res[k]
         print(
-            f"{k:15s} {r['steps_per_s']:8.0f} steps/s  {r['us_per_step']:8.0f} us/step  "
+            f"{k:15s} {r['steps_per_s']:8.0f} steps/s ({r['steps_per_cpu_s']:.0f} per CPU s)  "
+            f"{r['us_per_step']:8.0f} us/step  "
             f"aero {100 * r['share_aero']:4.1f}%  EOM+sim {100 * r['share_eom_and_sim']:4.1f}%  "
             f"diagnostics {100 * r['share_diagnostics']:4.1f}%  "
             f"env Python {r['env_python_us_per_step']:5.1f} us "
@@ -239,9 +273,14 @@ def main(argv=None):
     po = res["python_overhead"]
     print(
         f"env's own Python around sim.step: {po['env_python_us']:.1f} us/step "
-        f"({po['env_python_via_gym_make_us']:.1f} us through gym.make's wrappers)"
+        f"({po['env_python_via_gym_make_us']:.1f} us through gym.make's wrappers); "
+        f"a bare Pendulum-v1 step {po['pendulum_us_bare']:.1f} us in the same run "
+        f"(ratio {po['env_python_in_pendulum_steps']:.2f})"
     )
-    print(f"Pendulum-v1     {res['pendulum_steps_per_s']:8.0f} steps/s")
+    print(
+        f"Pendulum-v1     {res['pendulum_steps_per_s']:8.0f} steps/s "
+        f"({res['pendulum_steps_per_cpu_s']:.0f} per CPU s)"
+    )
     if args.cold:
         res["cold_start"] = cold_start(args.cold)
         print("cold start:", res["cold_start"])

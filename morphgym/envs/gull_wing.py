@@ -204,8 +204,9 @@ class MorphingGullWingEnv(gym.Env):
 
     A positive antisymmetric action moves the right wing toward the inverted gull
     (negative gull angle, inner segment down) and the left toward the seagull:
-    the paper's right turn (the body first rolls left, then the aircraft turns
-    right).
+    the paper's right-turn configuration (in the paper the body first rolls left,
+    then the aircraft turns right; how much of that this vehicle shows is a
+    property of its design, see the README).
 
     ## Observation Space
 

@@ -296,3 +296,21 @@ def test_episode_end_sets_is_success_and_time_limit_truncates():
         assert "is_success" not in info
     assert n == 50 and tr and not te
     assert info["is_success"] is True
+
+
+def test_adaptive_integrator_and_substeps_run_the_same_task():
+    """integrator="rkm" (the exact path) and RK4 with 2 or 4 substeps agree closely over
+    half a second of moving wings (the compiled path's approximation plus RK4 error)."""
+    a = np.array([0.3, -0.3, 0.1, 0.1, 0.0], np.float32)
+    res = {}
+    for kw in ({"integrator": "rkm"}, {"substeps": 2}, {"substeps": 4}):
+        env = make(step_diagnostics=False, perturbation_scale=0.0, **kw)
+        env.reset(seed=0)
+        for _ in range(25):
+            *_, info = env.step(a)
+        res[tuple(kw.items())] = info
+    ref = res[(("integrator", "rkm"),)]
+    for key, info in res.items():
+        assert info["roll"] == pytest.approx(ref["roll"], abs=math.radians(0.2)), key
+        assert info["airspeed"] == pytest.approx(ref["airspeed"], abs=0.05), key
+    assert abs(ref["roll"]) > math.radians(0.5)  # the manoeuvre did roll the aircraft

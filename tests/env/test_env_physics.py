@@ -120,3 +120,62 @@ def test_stress_random_and_extreme_actions_stay_finite(model, actuation):
             k_ep = 0
     print(f"\n{model}/{actuation}: {time.perf_counter() - t0:.1f} s, terminations {reasons}")
     assert reasons  # extreme actions do leave the envelope, and say why
+
+
+def test_randomised_mass_and_actuator_change_the_dynamics_reproducibly():
+    kw = {"mass_scale_range": (0.8, 1.2), "inertia_scale_range": (0.9, 1.1),
+          "actuator_omega_range": (8.0, 30.0)}  # fmt: skip
+    e1, e2, e0 = make(**kw), make(**kw), make()
+    a = np.array([0.4, -0.4, 0.2, 0.2, 0.0], np.float32)
+    o1, _ = e1.reset(seed=9)
+    o2, _ = e2.reset(seed=9)
+    o0, _ = e0.reset(seed=9)
+    assert np.array_equal(o1, o0)  # the same start: randomisation draws come after
+    for _ in range(10):
+        o1 = e1.step(a)[0]
+        o2 = e2.step(a)[0]
+        o0 = e0.step(a)[0]
+    assert np.array_equal(o1, o2) and not np.array_equal(o1, o0)
+    sim = e1.unwrapped.sim
+    m = sum(p.mass for p in sim.ac.masses)
+    m0 = sum(p.mass for p in e0.unwrapped.sim.ac.masses)
+    assert 0.8 * m0 <= m <= 1.2 * m0 and m != m0
+    assert 8.0 <= sim.actuators.omega[0] <= 30.0
+
+
+def test_turbulence_and_steady_wind_reach_the_aircraft():
+    calm = make(task="hold", turbulence="none", perturbation_scale=0.0)
+    gust = make(task="hold", turbulence="severe", perturbation_scale=0.0)
+    wind = make(task="hold", turbulence="none", perturbation_scale=0.0, wind_e=(5.0, 0.0, 0.0))
+    outs = []
+    for env in (calm, gust, wind):
+        env.reset(seed=0)
+        for _ in range(50):
+            *_, info = env.step(np.zeros(5, np.float32))
+        outs.append(info)
+    assert abs(outs[0]["beta"]) < 1e-6 and abs(outs[1]["beta"]) > 1e-4
+    # a steady head/tail wind at trim airspeed: still trimmed in the air mass
+    assert abs(outs[2]["airspeed_error"]) < 0.5 and np.array_equal(outs[2]["wind_e"], [5, 0, 0])
+    # the ground track drifts with the wind
+    R = wind.unwrapped._state.R_e - calm.unwrapped._state.R_e
+    assert np.linalg.norm(R) == pytest.approx(5.0 * 1.0, rel=0.05)
+
+
+def test_sensor_noise_is_seeded_and_spares_the_previous_action():
+    e1, e2 = make(sensor_noise=0.05), make(sensor_noise=0.05)
+    o1, _ = e1.reset(seed=2)
+    o2, _ = e2.reset(seed=2)
+    assert np.array_equal(o1, o2)
+    clean, _ = make().reset(seed=2)
+    d = o1 - clean
+    assert 0.02 < np.std(d[:24]) < 0.1 and np.all(d[24:] == 0)
+    p1 = e1.step(np.full(5, 0.25, np.float32))[0]
+    assert np.all(p1[-5:] == 0.25)
+
+
+def test_human_mode_renders_headless():
+    env = make(render_mode="human", episode_s=1.0, max_episode_steps=50, task="hold",
+               turbulence="none", success_hold_s=0.5)  # fmt: skip
+    env.reset(seed=0)
+    env.step(np.zeros(5, np.float32))
+    env.close()
