@@ -66,15 +66,17 @@ class Design:
     m_ruddervon: float = 0.4
     x_cm_airframe: float = 0.04
     z_cm_airframe: float = 0.25
+    hinges_along_chord: bool = True
 
 
 # The design adopted (README, "The aircraft": the sensitivity table and what it meets);
 # ``Design()`` is the previous vehicle, the starting point of the sensitivity table.
 ADOPTED = Design(
-    wing_incidence_deg=1.1835,
-    wing_camber="2612",
+    wing_incidence_deg=1.4809,
+    wing_camber="2412",
     wing_camber_outer="0000",
-    tail_incidence_deg=0.7548,
+    tail_incidence_deg=1.1074,
+    tail_span=0.47,
     x_cm_airframe=0.01,
 )
 # The inverted-gull end stops at -40 deg: beyond about -42 deg the inner segment's
@@ -85,10 +87,11 @@ GULL_REF_DEG = 30.0
 
 
 def v(*x):
-    return "[" + ", ".join(f"{float(a):.6f}" for a in x) + "]"
+    # 12 decimals: the folds stay mirror-exact (CM fixed to 1e-12 m in the antisymmetric fold)
+    return "[" + ", ".join(f"{float(a):.12f}" for a in x) + "]"
 
 
-def wing_sections(d: Design, side: int):
+def wing_sections(d: Design, side: int, wing_incidence_deg: float = 0.0):
     """(inner, outer) section lists for side +1 (right) / -1 (left)."""
     tan = math.tan(math.radians(d.sweep_le_deg))
     ymid = Y_ROOT + 0.5 * (SEMISPAN - Y_ROOT)
@@ -96,8 +99,13 @@ def wing_sections(d: Design, side: int):
     def chord(y):
         return C_ROOT + (C_TIP - C_ROOT) * (y - Y_ROOT) / (SEMISPAN - Y_ROOT)
 
+    # the leading edge lies in the chord plane pitched by the incidence (it drops aft): the
+    # half-wing is one plane containing its hinge lines, so opposite folds of the two sides
+    # are mirror images and keep the CM in place (paper IV.B)
+    tan_i = math.tan(math.radians(wing_incidence_deg)) if d.hinges_along_chord else 0.0
+
     def le(y):
-        return (d.x_le_root - (y - Y_ROOT) * tan, side * y, 0.0)
+        return (d.x_le_root - (y - Y_ROOT) * tan, side * y, (y - Y_ROOT) * tan * tan_i)
 
     inner = [(le(Y_ROOT), chord(Y_ROOT)), (le(ymid), chord(ymid))]
     outer = [(le(ymid), chord(ymid)), (le(SEMISPAN), chord(SEMISPAN))]
@@ -148,9 +156,10 @@ def toml_text(
     # right wing: rotation about -x lifts the tip (dihedral) for a positive gull angle.
     # the hinges run along the chord (x_b tilted nose-up by the incidence): a chord off the
     # hinge line would open a gap at the fold
-    ci, si = math.cos(math.radians(wing_incidence_deg)), math.sin(math.radians(wing_incidence_deg))
+    tilt = math.radians(wing_incidence_deg) if d.hinges_along_chord else 0.0
+    ci, si = math.cos(tilt), math.sin(tilt)
     for side, s in (("left", -1), ("right", 1)):
-        inner, outer, ymid = wing_sections(d, s)
+        inner, outer, ymid = wing_sections(d, s, wing_incidence_deg)
         ax = -s  # +x for left, -x for right
         w(f"[joints.inner_{side}]")
         w('parent = "body"')
@@ -159,7 +168,7 @@ def toml_text(
         w(f"drive = {{ gull_{side} = 1.0 }}\n")
         w(f"[joints.outer_{side}]")
         w(f'parent = "inner_{side}"')
-        w(f"hinge = {v(inner[1][0][0], s * ymid, 0.0)}")
+        w(f"hinge = {v(*inner[1][0])}")
         w(f"axis = {v(ax * ci, 0, -ax * si)}")
         w(f"drive = {{ gull_{side} = -2.0 }}\n")
     g = math.radians(d.tail_dihedral_deg)
@@ -188,11 +197,20 @@ def toml_text(
         w(f"cd0 = {cd0}")
         w("sections = [")
         for le, c in secs:
-            w(f"  {{ le = {v(*le)}, chord = {c:.6f}, twist_deg = {twist} }},")
+            w(f"  {{ le = {v(*le)}, chord = {c:.6f}, twist_deg = {twist:.12g} }},")
         w("]\n")
 
+    # the mesh pitches a chord about the normal of (-x_b, leading edge); with the leading
+    # edge dropping aft that normal leans, and this twist puts the chord exactly in the
+    # plane of the hinge line and y_b (tilt t: tan(twist) = tan(t) sqrt(1 + (tan(sweep)
+    # tan(t))^2))
+    wing_twist = wing_incidence_deg
+    if d.hinges_along_chord:
+        tt = math.tan(math.radians(wing_incidence_deg))
+        bz = math.tan(math.radians(d.sweep_le_deg)) * tt
+        wing_twist = math.degrees(math.atan(tt * math.sqrt(1.0 + bz * bz)))
     for side, s in (("left", -1), ("right", 1)):
-        inner, outer, _ = wing_sections(d, s)
+        inner, outer, _ = wing_sections(d, s, wing_incidence_deg)
         planform(
             f"wing_inner_{side}",
             f"inner_{side}",
@@ -201,7 +219,7 @@ def toml_text(
             7,
             "nonuniform",
             0.010,
-            wing_incidence_deg,
+            wing_twist,
         )
         planform(
             f"wing_outer_{side}",
@@ -211,7 +229,7 @@ def toml_text(
             7,
             "nonuniform",
             0.010,
-            wing_incidence_deg,
+            wing_twist,
         )
     planform(
         "fuselage",
@@ -463,6 +481,9 @@ def evaluate(d: Design, path: Path, mesh="paper", exact=False) -> dict:
     st = statics(ac, mesh)
     dy = dynamics(ac, mesh, exact)
     tw = {p.name: p.sections[0].twist_deg for p in ac.planforms}
+    if d.hinges_along_chord:  # the incidence is the hinge tilt (the twist leans a little)
+        ax = next(j for j in ac.joints if j.name == "inner_left").axis_b
+        tw["wing_inner_left"] = math.degrees(math.atan(-ax[2] / ax[0]))
     return {"design": d.__dict__, "tail_incidence_deg": tw["ruddervon_left"],
             "wing_incidence_deg": tw["wing_inner_left"], "statics": st, "dynamics": dy,
             "meets": meets(st, dy)}  # fmt: skip
@@ -506,6 +527,8 @@ SENSITIVITY = (
     ("ruddervon dihedral +10 deg", {"tail_dihedral_deg": ADOPTED.tail_dihedral_deg + 10.0}),
     ("fin 0.20 m lower", {"fin_height": ADOPTED.fin_height - 0.20}),
     ("outer segments +0.3 kg", {"m_outer": ADOPTED.m_outer + 0.3}),
+    ("inner camber 2612", {"wing_camber": "2612"}),
+    ("hinges along x_b", {"hinges_along_chord": False}),
     ("camber 2612/2712, no incidence (old)", {"wing_camber_outer": "2712"}),
 )
 

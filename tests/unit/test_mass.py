@@ -287,13 +287,17 @@ def test_antisymmetric_gull_no_morphing_forces(gull, model):
         np.testing.assert_allclose(s.dd, 0.0, atol=1e-9)
         np.testing.assert_allclose(s.ddd, 0.0, atol=1e-7)
         assert abs(s.h_rel[0]) > 0.05  # wings swing about x: relative angular momentum
-        # asymmetric: left gull only -> CM moves in y and z, not x (x-hinges)
+        # asymmetric: left gull only -> the left wing turns about its (parallel) hinge
+        # lines, so the CM moves only normal to them (the axis is x_b pitched by the wing
+        # incidence)
+        ax = np.asarray(next(j for j in gull.joints if j.name == "inner_left").axis_b)
+        ax = ax / np.linalg.norm(ax)
         qa, pa, pda = np.zeros(n), np.zeros(n), np.zeros(n)
         qa[iL], pa[iL], pda[iL] = th, w, al
         a = model.evaluate(qa, pa, pda)
-        assert abs(a.dd[0]) < 1e-9 and abs(a.ddd[0]) < 1e-7
-        assert np.hypot(a.dd[1], a.dd[2]) > 1e-3
-        assert np.hypot(a.ddd[1], a.ddd[2]) > 1e-3
+        assert abs(a.dd @ ax) < 1e-9 and abs(a.ddd @ ax) < 1e-7
+        assert np.linalg.norm(a.dd - (a.dd @ ax) * ax) > 1e-3
+        assert np.linalg.norm(a.ddd - (a.ddd @ ax) * ax) > 1e-3
 
 
 # --------------------------------------------- (g) determinism, (h) bad input

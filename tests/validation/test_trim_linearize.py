@@ -136,7 +136,8 @@ def test_no_trim_at_12_m_s(ac, sim):
 def test_no_trim_message_names_the_airspeed(ac, sim):
     """The documented message (trim docstring, "Raises"): names the airspeed and gives the
     unconstrained solution."""
-    with pytest.raises(ValueError, match=r"no trim at 12\.0 m/s.*unconstrained solution"):
+    # (?s): the root finder's own reason, quoted in the message, may span lines
+    with pytest.raises(ValueError, match=r"(?s)no trim at 12\.0 m/s.*unconstrained solution"):
         trim(ac, 12.0, sim=sim)
 
 
