@@ -30,6 +30,7 @@ import morphgym
 from morphgym.aero.basis import direct_basis
 from morphgym.aero.table import AeroTable, packed_size, table_basis_into, table_workspace
 from morphgym.analysis.aero_check import episode_errors, random_episodes
+from morphgym.dynamics.fast import rhs_into, workspace
 
 
 @njit(cache=False)
@@ -39,6 +40,12 @@ def _eval_loop(Qs, rho, tab, QF, QM, Jp, Mp, ws):
         table_basis_into(Qs[k], rho, tab, QF, QM, Jp, Mp, ws)
         s += QF[0, 0, 0]
     return s
+
+
+@njit(cache=False)
+def _rhs_loop(Y, qc, act, thrust, mass, aero, env, cache, ws, yd):
+    for k in range(Y.shape[0]):
+        rhs_into(Y[k], qc, 0.5, act, thrust, mass, aero, env, cache, ws, yd)
 
 
 def best_of(f, repeats=5):
@@ -58,6 +65,7 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
+    print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     limits = threadpool_limits(1)  # noqa: F841 - kept: one BLAS thread for the exact bases
     ac = morphgym.load_aircraft("gull_wing")
     out = {"mesh": a.mesh}
@@ -100,6 +108,9 @@ def main(argv=None):
     ws = table_workspace(n, packed_size(K))
     _eval_loop(Qs[:10], 1.225, tab.arrays, *bufs, ws)
     out["eval_us"] = best_of(lambda: _eval_loop(Qs, 1.225, tab.arrays, *bufs, ws)) / len(Qs) * 1e6
+    t = time.process_time()
+    _eval_loop(Qs, 1.225, tab.arrays, *bufs, ws)
+    out["eval_cpu_us"] = (time.process_time() - t) / len(Qs) * 1e6
     from morphgym.aero.vlm import VortexLattice
 
     vlm = VortexLattice(ac, mesh=a.mesh, wake="body")
@@ -111,7 +122,8 @@ def main(argv=None):
         f"(exact basis: {out['exact_basis_ms']:.2f} ms)"
     )
 
-    # the control step (20 ms, two RK4 substeps of 10 ms) with a new command every step
+    # the control step (20 ms, two RK4 substeps of 10 ms) with a new command every step;
+    # batched: N aircraft per compiled call, numba threads over them
     from morphgym.analysis.trim import trim
     from morphgym.dynamics.control_step import TableStepper
     from morphgym.sim import Simulator
@@ -130,6 +142,49 @@ def main(argv=None):
 
     run_table()
     out["table_step_us"] = best_of(run_table, 3) / len(cmds) * 1e6
+    t = time.process_time()
+    run_table()
+    out["table_step_cpu_us"] = (time.process_time() - t) / len(cmds) * 1e6
+    from morphgym.dynamics.control_step import BatchTableStepper
+
+    for N in (64,):
+        bst = BatchTableStepper(sim, N, tab)
+        YB = np.repeat(y0[None], N, axis=0)
+        TB = np.full(N, 0.5)
+        CB = rng.uniform(ac.q_lower, ac.q_upper, (100, N, n))
+
+        def run_batch(bst=bst, YB=YB, TB=TB, CB=CB):
+            for c in CB:
+                codes, _ = bst.step(YB, c, TB, 2)
+                if codes.any():
+                    YB[codes != 0] = y0
+
+        run_batch()
+        out[f"batched_{N}_steps_per_s"] = N * len(CB) / best_of(run_batch, 3)
+        print(f"batched control step, N = {N}: {out[f'batched_{N}_steps_per_s']:.0f} steps/s")
+
+    # breakdown of the step: one RHS evaluation held and moving (the moving one takes
+    # the mass lumps' q-derivatives, 9 poses of every lump, at every stage)
+    fp = sim.fast
+    ws2 = workspace(n, fp.mass[4].shape[0])
+    yd = np.empty_like(y0)
+    Yh = np.repeat(y0[None], 5000, axis=0)
+    Ym = Yh.copy()
+    Ym[:, 13 : 13 + n] = Qs[:5000]
+    Ym[:, 13 + n : 13 + 2 * n] = rng.uniform(-3.0, 3.0, (5000, n))
+    aero = fp.held_basis(y0[13 : 13 + n].copy())
+    qc0 = y0[13 : 13 + n].copy()
+    _rhs_loop(Yh[:2], qc0, fp.act, fp.thrust, fp.mass, aero, fp.env, fp.cache, ws2, yd)
+    for label, YY in (("held", Yh), ("moving", Ym)):
+        t = time.process_time()
+        _rhs_loop(YY, qc0, fp.act, fp.thrust, fp.mass, aero, fp.env, fp.cache, ws2, yd)
+        out[f"rhs_{label}_cpu_us"] = (time.process_time() - t) / len(YY) * 1e6
+    print(
+        f"one RHS evaluation (CPU): {out['rhs_held_cpu_us']:.1f} us held, "
+        f"{out['rhs_moving_cpu_us']:.1f} us moving (8 per control step); "
+        f"table evaluation {out['eval_cpu_us']:.1f} us (2 per control step)"
+    )
+
     names = ac.morph_names
     s0 = tr.state
 
@@ -147,6 +202,40 @@ def main(argv=None):
         f"{out['table_step_us']:.1f} us with the table ({1e6 / out['table_step_us']:.0f} "
         f"steps/s, Python call included) against {out['exact_path_step_us']:.0f} us for "
         f"sim.step on the exact-basis compiled path"
+    )
+
+    # the Gymnasium env (random actions, autoreset) with either aero path, same run
+    import gymnasium as gym
+
+    from morphgym.dynamics.control_step import TableFastPath
+
+    env = gym.make("MorphingGullWing-v0")
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    esim = env.unwrapped.sim
+    exact_fp = esim.fast
+    table_fp = TableFastPath(esim, tab, mesh=a.mesh)
+
+    def run_env(m):
+        t = time.perf_counter()
+        for _ in range(m):
+            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            if term or trunc:
+                env.reset()
+        return (time.perf_counter() - t) / m
+
+    for label, fp, m in (("exact", exact_fp, 300), ("table", table_fp, 3000)):
+        esim.fast = fp
+        run_env(20)
+        b0 = fp.n_basis_builds
+        out[f"env_{label}_steps_per_s"] = 1.0 / min(run_env(m) for _ in range(2))
+        out[f"env_{label}_basis_builds_per_step"] = (fp.n_basis_builds - b0) / (2 * m)
+    print(
+        f"MorphingGullWing-v0 env.step, random actions: "
+        f"{out['env_table_steps_per_s']:.0f} steps/s with the table "
+        f"({out['env_table_basis_builds_per_step']:.2f} bases/step), "
+        f"{out['env_exact_steps_per_s']:.0f} with exact bases "
+        f"({out['env_exact_basis_builds_per_step']:.2f} bases/step)"
     )
 
     # the issue's accuracy criterion

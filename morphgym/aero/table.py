@@ -494,7 +494,19 @@ class AeroTable:
     # ------------------------------------------------------------- building
     @staticmethod
     def key(vlm, tol=3e-4, n0=8) -> str:
-        """Digest of everything the table depends on (see the module docstring)."""
+        """Digest of everything the table depends on (see the module docstring): its
+        lattice inputs (:meth:`lattice_digest`) and the source of the code."""
+        h = hashlib.sha256(AeroTable.lattice_digest(vlm, tol, n0).encode())
+        root = Path(__file__).resolve().parent.parent
+        for f in _CODE_FILES:
+            h.update((root / f).read_bytes())
+        return h.hexdigest()[:24]
+
+    @staticmethod
+    def lattice_digest(vlm, tol=3e-4, n0=8) -> str:
+        """Digest of the lattice inputs alone (panels, joint tree, morph box and
+        reference shape, vortex core, table options): a table fits a lattice when
+        these agree."""
         ac = vlm.aircraft
         h = hashlib.sha256()
         h.update(f"format={FORMAT};tol={tol!r};n0={n0};core={vlm.core!r}".encode())
@@ -506,9 +518,6 @@ class AeroTable:
         for a in (tr.parent, tr.axis, tr.hinge, tr.gains, ac.q_lower, ac.q_upper,
                   ac.morph_vector(None)):  # fmt: skip
             h.update(np.ascontiguousarray(a).tobytes())
-        root = Path(__file__).resolve().parent.parent
-        for f in _CODE_FILES:
-            h.update((root / f).read_bytes())
         return h.hexdigest()[:24]
 
     @classmethod
@@ -663,6 +672,7 @@ class AeroTable:
         if not cache:
             t = cls.build(vlm, mesh, tol, n0, workers, progress)
             t.meta["key"] = key
+            t.meta["lattice"] = cls.lattice_digest(vlm, tol, n0)
             return t
         d = cache_dir() / "aero_tables"
         stem = f"{aircraft.name}-{_mesh_label(mesh)}"
@@ -676,6 +686,7 @@ class AeroTable:
                 return t
             t = cls.build(vlm, mesh, tol, n0, workers, progress)
             t.meta["key"] = key
+            t.meta["lattice"] = cls.lattice_digest(vlm, tol, n0)
             t.meta["path"] = str(path)
             t.save(path)
             for old in d.glob(f"{stem}-*.npz"):  # stale tables of this aircraft and mesh

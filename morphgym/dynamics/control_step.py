@@ -11,7 +11,7 @@ motion, the RK4 stages, the hard stops and the envelope check are those of
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from morphgym.aero.table import packed_size, table_basis_into, table_workspace
 from morphgym.dynamics.actuators import pdot_into
@@ -87,7 +87,7 @@ class TableStepper:
         K = 6 + self.n
         if fp.aero_on:
             self.table = table or AeroTable.for_aircraft(sim.ac, mesh)
-            if self.table.meta.get("key") != AeroTable.key(
+            if self.table.meta.get("lattice") != AeroTable.lattice_digest(
                 sim.vlm, self.table.meta["tol"], self.table.meta["n0"]
             ):
                 raise ValueError(
@@ -116,6 +116,77 @@ class TableStepper:
             y, qc, float(thr), self.h, int(n_sub), fp.act, fp.thrust, fp.mass, self.tab,
             self.rho, self.aero, fp.env, fp.cache, fp.envl, self.bufs,
         )  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on, env, envl,
+                      B, codes, done):  # fmt: skip
+    """:func:`table_steps` for N aircraft at once (rows of Y (N, ny), QC (N, n), THR
+    (N,)), in parallel over the rows; codes, done (N,) int64 receive each row's result.
+
+    B = :func:`batch_buffers` (every row has its own aero, mass cache and scratch,
+    so a row's arithmetic is exactly that of a single :class:`TableStepper`)."""
+    (QF, QM, Jp, Mp, qcc, X, dX, HX, Jo, dJ, HJ, valid, pd0, vec, Jdot, C, x, loads, Vl, Al,
+     need, ks, yn, W, J0, acc, qmid, last, pd) = B  # fmt: skip
+    for k in prange(Y.shape[0]):
+        aero = (QF[k], QM[k], Jp[k], cA, Mp[k], on)
+        cache = (qcc[k], X[k], dX[k], HX[k], Jo[k], dJ[k], HJ[k], valid[k])
+        ws = (pd0[k], vec[k], Jdot[k], C[k], x[k], loads[k], Vl[k], Al[k], need[k])
+        bufs = (ws, ks[k], yn[k], (W[k], J0[k], acc[k]), qmid[k], last[k], pd[k])
+        c, d = table_steps(Y[k], QC[k], THR[k], h, n_sub, act, thrust, mass, tab, rho, aero,
+                           env, cache, envl, bufs)  # fmt: skip
+        codes[k] = c
+        done[k] = d
+
+
+def batch_buffers(N, n, L, ny, K, P):
+    """Per-row arrays of :func:`table_steps_batch` (see its unpacking for the order)."""
+    z = np.zeros
+    return (
+        z((N, 3, K, K)), z((N, 3, K, K)), z((N, 3, n, P)), z((N, 3, P)),
+        z((N, n)), z((N, L, 3)), z((N, n, L, 3)), z((N, n, n, L, 3)), z((N, 3, 3)),
+        z((N, n, 3, 3)), z((N, n, n, 3, 3)), z((N, 1 + n)),
+        z((N, n)), z((N, 5, 3)), z((N, 3, 3)), z((N, 3, 3)), z((N, 6 + n)), z((N, 4, 3)),
+        z((N, L, 3)), z((N, L, 3)), z((N, n), dtype=np.uint8),
+        z((N, 5, ny)), z((N, ny)), z((N, n, 4)), z((N, n), dtype=np.int64),
+        z((N, packed_size(K))), z((N, n)), z((N, n + 1)), z((N, n)),
+    )  # fmt: skip
+
+
+class BatchTableStepper:
+    """N aircraft of one Simulator's model stepped together (numba threads over rows).
+
+    Each row has its own buffers, so row k's trajectory is bit for bit that of a
+    single :class:`TableStepper` given the same inputs. Shared: the model, the
+    table, the wind (no per-row turbulence) and the envelope.
+    """
+
+    def __init__(self, sim, n_envs, table=None, mesh="coarse"):
+        single = TableStepper(sim, table, mesh)
+        if not single.aero[5]:
+            raise ValueError("BatchTableStepper needs aero on")
+        self.single = single
+        self.N = int(n_envs)
+        if self.N < 1:
+            raise ValueError(f"n_envs={n_envs!r}: must be >= 1")
+        fp = single.fp
+        n = single.n
+        K = 6 + n
+        self.B = batch_buffers(
+            self.N, n, fp.mass[4].shape[0], 14 + 2 * n, K, single.table.cA1.shape[0]
+        )
+        self.codes = np.zeros(self.N, dtype=np.int64)
+        self.done = np.zeros(self.N, dtype=np.int64)
+
+    def step(self, Y, QC, THR, n_sub):
+        """Advance the rows of Y (N, ny) in place; returns (codes, steps done) (N,)."""
+        s = self.single
+        fp = s.fp
+        table_steps_batch(
+            Y, QC, THR, s.h, int(n_sub), fp.act, fp.thrust, fp.mass, s.tab, s.rho, s.aero[3],
+            True, fp.env, fp.envl, self.B, self.codes, self.done,
+        )  # fmt: skip
+        return self.codes, self.done
 
 
 class TableFastPath(FastPath):

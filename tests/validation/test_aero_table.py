@@ -192,3 +192,33 @@ def test_table_fast_path_follows_the_exact_basis_path(ac, table):
     assert sims[1].fast.n_basis_builds == 0
     with pytest.raises(ValueError, match="mesh"):
         TableFastPath(Simulator(ac, integrator="rk4", dt=0.01, mesh="paper"), table)
+
+
+def test_batched_steps_equal_single_steps_bit_for_bit(ac, table):
+    from morphgym.analysis.trim import trim
+    from morphgym.dynamics.control_step import BatchTableStepper, TableStepper
+    from morphgym.sim import Simulator
+
+    sim = Simulator(ac, integrator="rk4", dt=0.01, mesh="coarse")
+    y0 = trim(ac, 90.0, sim=sim).state.vector()
+    N = 3
+    rng = np.random.default_rng(2)
+    C = rng.uniform(ac.q_lower, ac.q_upper, (40, N, ac.n_morph))
+    thr = np.array([0.3, 0.5, 0.7])
+    bst = BatchTableStepper(sim, N, table)
+    Y = np.repeat(y0[None], N, axis=0)
+    exits = 0
+    for c in C:
+        codes, done = bst.step(Y, c, thr, 2)
+        exits += int(np.count_nonzero(codes))
+        Y[codes != 0] = y0
+    for k in range(N):
+        st = TableStepper(Simulator(ac, integrator="rk4", dt=0.01, mesh="coarse"), table)
+        y = y0.copy()
+        for c in C:
+            if st.step(y, c[k], thr[k], 2)[0] != 0:
+                y[:] = y0
+        assert np.array_equal(y, Y[k])
+    assert not np.array_equal(Y[0], Y[1])
+    with pytest.raises(ValueError, match="n_envs"):
+        BatchTableStepper(sim, 0, table)
