@@ -70,18 +70,12 @@ class Design:
 
 
 # The design adopted (README, "The aircraft": the sensitivity table and what it meets);
-# ``Design()`` is the previous vehicle, the starting point of the sensitivity table.
-ADOPTED = Design(
-    wing_incidence_deg=1.4809,
-    wing_camber="2412",
-    wing_camber_outer="0000",
-    tail_incidence_deg=1.1074,
-    tail_span=0.47,
-    x_cm_airframe=0.01,
-)
-# The inverted-gull end stops at -40 deg: beyond about -42 deg the inner segment's
-# trailing legs sweep through the ruddervons' control points (scripts/scan_morph_box.py).
-GULL_LOWER_DEG = -40.0
+# ``Design()`` is the previous vehicle, the starting point of the search.
+ADOPTED = Design(tail_incidence_deg=-1.1143, tail_span=0.48, z_cm_airframe=0.35)
+# The inverted-gull end stops at -35 deg: beyond about -42 deg the inner segment's
+# trailing legs sweep through the ruddervons' control points, and from -39 deg they pass
+# close enough for a mesh-dependent kink in Cm (scripts/scan_morph_box.py).
+GULL_LOWER_DEG = -35.0
 GULL_UPPER_DEG = 45.0
 GULL_REF_DEG = 30.0
 
@@ -527,9 +521,11 @@ SENSITIVITY = (
     ("ruddervon dihedral +10 deg", {"tail_dihedral_deg": ADOPTED.tail_dihedral_deg + 10.0}),
     ("fin 0.20 m lower", {"fin_height": ADOPTED.fin_height - 0.20}),
     ("outer segments +0.3 kg", {"m_outer": ADOPTED.m_outer + 0.3}),
-    ("inner camber 2612", {"wing_camber": "2612"}),
-    ("hinges along x_b", {"hinges_along_chord": False}),
-    ("camber 2612/2712, no incidence (old)", {"wing_camber_outer": "2712"}),
+    (
+        "inner 2412 / outer flat plate, incidence 1.48 deg, CM 0.03 m aft",
+        {"wing_camber": "2412", "wing_camber_outer": "0000", "x_cm_airframe": 0.01},
+    ),
+    ("previous vehicle", {}),
 )
 
 
@@ -542,8 +538,10 @@ def sensitivity(out_json: Path | None = None, mesh="paper") -> list:
     with tempfile.TemporaryDirectory() as tmp:
         for label, change in SENSITIVITY:
             d = replace(ADOPTED, tail_incidence_deg=None, wing_incidence_deg=None, **change)
-            if label.endswith("(old)"):
-                d = replace(Design(), **change)
+            if label == "previous vehicle":
+                d = Design()
+            elif "incidence" in label:
+                d = replace(d, tail_span=0.47, z_cm_airframe=0.25)
             try:
                 r = evaluate(d, Path(tmp) / "v.toml", mesh)
             except ValueError as e:  # no trim, or an airframe inertia no mass can have
