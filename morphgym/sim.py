@@ -339,6 +339,10 @@ class Simulator:
         fast: with ``integrator="rk4"``, use the compiled path of
             :mod:`morphgym.dynamics.fast` (commands held over each output interval,
             lattice shape frozen at mid-step); False = the exact path.
+        fast_aero: the compiled path's lattice bases: "table" (default) interpolates
+            the cached load-basis table of the aircraft and mesh
+            (:mod:`morphgym.aero.table`, built on first use; no lattice work while the
+            wings move); "exact" builds exact bases at knots along the shape's path.
     """
 
     def __init__(
@@ -362,12 +366,15 @@ class Simulator:
         envelope: Envelope | None = None,
         actuator_omega: float | None = None,
         fast: bool = True,
+        fast_aero: str = "table",
     ):
         from morphgym.aero.vlm import VortexLattice
         from morphgym.dynamics.mass import MassModel
 
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator={integrator!r}; allowed: {', '.join(INTEGRATORS)}")
+        if fast_aero not in ("table", "exact"):
+            raise ValueError(f"fast_aero={fast_aero!r}; allowed: table, exact")
         for nm, v in (("rtol", rtol), ("h_max", h_max), ("dt", dt)):
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{nm}={v!r}: must be finite and > 0")
@@ -419,10 +426,16 @@ class Simulator:
         )  # fmt: skip
         self.final_state: State | None = None  # where the last run ended
         self.fast = None
+        self.fast_aero = fast_aero
         if integrator == "rk4" and fast:
-            from morphgym.dynamics.fast import FastPath
+            if fast_aero == "table":
+                from morphgym.dynamics.control_step import TableFastPath
 
-            self.fast = FastPath(self)
+                self.fast = TableFastPath(self, mesh=mesh)
+            else:
+                from morphgym.dynamics.fast import FastPath
+
+                self.fast = FastPath(self)
 
     # ---------------------------------------------------------------- helpers
     def _commands_at(self, cmd_fn, t, base_q, base_thr):

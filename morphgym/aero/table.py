@@ -677,8 +677,12 @@ class AeroTable:
         d = cache_dir() / "aero_tables"
         stem = f"{aircraft.name}-{_mesh_label(mesh)}"
         path = d / f"{stem}-{key}.npz"
+        t = _LOADED.get((str(path), key))
+        if t is not None:  # already in this process (tables are read-only)
+            return t
         t = _try_load(path, key)
         if t is not None:
+            _LOADED[(str(path), key)] = t
             return t
         with _file_lock(d / f"{stem}.lock"):
             t = _try_load(path, key)  # another process may have built it meanwhile
@@ -693,7 +697,11 @@ class AeroTable:
                 if old != path:
                     with contextlib.suppress(OSError):
                         old.unlink()
+        _LOADED[(str(path), key)] = t
         return t
+
+
+_LOADED: dict = {}  # (path, key) -> AeroTable already loaded in this process
 
 
 def _mesh_label(mesh) -> str:

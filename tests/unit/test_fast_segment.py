@@ -22,7 +22,7 @@ def ac():
 
 
 def _fast(ac, seg_len):
-    sim = Simulator(ac, mesh="coarse", integrator="rk4", dt=0.01)
+    sim = Simulator(ac, mesh="coarse", integrator="rk4", dt=0.01, fast_aero="exact")
     fp = sim.fast
     fp.seg_len = seg_len
     return sim, fp

@@ -154,6 +154,10 @@ def test_bad_arguments(ac, vlm):
         AeroTable.build(vlm, "coarse", tol=0.5)
     with pytest.raises(ValueError, match="n0"):
         AeroTable.build(vlm, "coarse", n0=1)
+    from morphgym.sim import Simulator
+
+    with pytest.raises(ValueError, match="fast_aero"):
+        Simulator(ac, integrator="rk4", fast_aero="lookup")
     fs = VortexLattice(ac, mesh="coarse", wake="freestream")
     with pytest.raises(ValueError, match="wake"):
         AeroTable.build(fs, "coarse")

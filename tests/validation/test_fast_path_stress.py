@@ -48,6 +48,7 @@ def tr(ac):
 def _sim(ac, **kw):
     kw.setdefault("integrator", "rk4")
     kw.setdefault("dt", DT)
+    kw.setdefault("fast_aero", "exact")  # the knot path (the table: test_aero_table.py)
     return Simulator(ac, mesh="coarse", **kw)
 
 
