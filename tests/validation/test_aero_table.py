@@ -226,3 +226,38 @@ def test_batched_steps_equal_single_steps_bit_for_bit(ac, table):
     assert not np.array_equal(Y[0], Y[1])
     with pytest.raises(ValueError, match="n_envs"):
         BatchTableStepper(sim, 0, table)
+
+
+def _fly_closed_loop(ac, fast_aero, T=30.0, heading_deg=30.0):
+    """Trim hold for 5 s, then a 30 deg heading change: bank demand from the heading
+    error, antisymmetric gull from the bank error and roll rate, every 20 ms."""
+    from morphgym.analysis.trim import trim
+    from morphgym.sim import Simulator
+
+    sim = Simulator(ac, integrator="rk4", dt=0.01, mesh="coarse", fast_aero=fast_aero)
+    tr = trim(ac, 90.0, sim=sim)
+    q0 = tr.state.q.copy()
+    s = tr.state
+    out = []
+    for _ in range(int(round(T / 0.02))):
+        phi, _, psi = s.euler
+        psi_ref = np.radians(heading_deg) if s.t >= 5.0 else 0.0
+        phi_ref = np.clip(1.5 * (psi_ref - psi), -np.radians(25), np.radians(25))
+        d = 0.6 * (phi - phi_ref) + 0.25 * s.omega_b[0]
+        c = q0.copy()
+        c[0] += d
+        c[1] -= d
+        s = sim.step(s, dict(zip(ac.morph_names, c, strict=True)), dt=0.02)
+        out.append(np.concatenate((s.euler, [np.linalg.norm(s.V_b)])))
+    return np.array(out)
+
+
+def test_closed_loop_30s_table_vs_exact_path(ac, table):
+    """The issue's closed-loop criterion: within 1 deg of attitude and 1 m/s of
+    airspeed of the exact-basis path over 30 s (measured 0.003 deg, 0.0012 m/s)."""
+    A = _fly_closed_loop(ac, "table")
+    B = _fly_closed_loop(ac, "exact")
+    assert abs(np.degrees(A[-1, 2]) - 30.0) < 3.0  # the turn is really flown
+    assert np.degrees(np.abs(A[:, 0]).max()) > 10.0
+    assert np.degrees(np.abs(A[:, :3] - B[:, :3]).max()) < 1.0
+    assert np.abs(A[:, 3] - B[:, 3]).max() < 1.0
