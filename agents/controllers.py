@@ -1,0 +1,334 @@
+"""Classical controllers for MorphingGullWing-v0, behind one interface.
+
+A controller is built for an env (it reads the action layout and the control
+period through the env's public attributes), reset with the env's reset
+``(obs, info)``, and then maps each step's ``(obs, info)`` to an action::
+
+    ctrl = make_controller("pid", env)
+    obs, info = env.reset(seed=0)
+    ctrl.reset(obs, info)
+    while True:
+        obs, r, term, trunc, info = env.step(ctrl(obs, info))
+        ...
+
+Feedback uses the observation only (the normalised entries of the env's
+observation table); ``info`` is read for the reset's trim and heading change
+(the open-loop manoeuvres) and never for a state the aircraft could not sense.
+
+Channel signs, measured on the env (tests/agents/test_controllers.py checks
+them on the current model, so a change in the physics fails a test rather
+than a turn):
+
+- antisymmetric gull, positive (right wing toward the inverted gull): the
+  aerodynamic roll moment is negative, and the body rolls *left* and keeps
+  rolling (about -11 deg after 1 s at +0.05 rad from the seagull trim); the
+  morphing moment M4 is positive while the wings move: it opposes the
+  aerodynamic moment, so the adverse roll comes from M4 during the fold;
+- symmetric ruddervon, positive: nose down (strong: -10 deg alpha in 0.5 s at
+  +0.04 rad);
+- symmetric gull, positive: less lift (a slow sink, airspeed up);
+- throttle, positive: airspeed up.
+
+Names (``CONTROLLERS``): ``trim_hold``, ``paper_asymmetric``,
+``paper_antisymmetric``, ``pid``, ``shaped``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+G = 9.80665
+# observation indices and scales (the env's observation table)
+I_DV, I_ALPHA, I_BETA, I_P, I_Q, I_R = 0, 1, 2, 3, 4, 5
+I_SROLL, I_CROLL, I_SPITCH, I_CPITCH, I_SERR, I_CERR, I_RREF, I_DH, I_CLIMB = range(6, 15)
+S_DV, S_ANGLE, S_P, S_Q, S_R, S_RREF, S_DH, S_CLIMB = 10.0, 0.35, 2.0, 1.0, 1.0, 0.2, 50.0, 10.0
+
+# the env's action scaling (rad per unit action); the layouts' docstring table
+GULL_RAD = 1.0
+RUDDERVON_RAD = 0.4
+
+
+class Controller:
+    """Base class: ``reset(obs, info)`` then ``__call__(obs, info) -> action``.
+
+    Subclasses produce the four "virtual" channels (antisymmetric gull,
+    symmetric gull, symmetric ruddervon, throttle: the antisymmetric layout's
+    actions) in :meth:`virtual`; the base class maps them onto the env's layout
+    (``independent``: gull_left = sym + anti, gull_right = sym - anti, both
+    ruddervons = sym ruddervon).
+    """
+
+    name = "base"
+
+    def __init__(self, env):
+        u = env.unwrapped
+        self.actuation = u.actuation
+        self.dt = float(u.dt)
+        self.airspeed_range = tuple(u.airspeed_range)
+        self.t = 0.0
+
+    def reset(self, obs, info: dict | None = None) -> None:
+        self.t = 0.0
+        info = info or {}
+        self.trim = dict(info.get("trim", {}))
+        self.change = float(info.get("heading_change", 0.0))
+        self.V_ref = float(info.get("airspeed_ref", np.mean(self.airspeed_range)))
+        o = np.asarray(obs, float)
+        self.pitch0 = math.atan2(o[I_SPITCH], o[I_CPITCH])
+        self.roll0 = math.atan2(o[I_SROLL], o[I_CROLL])
+
+    def virtual(self, o: np.ndarray) -> np.ndarray:
+        return np.zeros(4)
+
+    def __call__(self, obs, info: dict | None = None) -> np.ndarray:
+        o = np.asarray(obs, float)
+        v = np.clip(self.virtual(o), -1.0, 1.0)
+        self.t += self.dt
+        if self.actuation == "antisymmetric":
+            return v.astype(np.float32)
+        anti, sym, rv, thr = v
+        return np.clip([sym + anti, sym - anti, rv, rv, thr], -1, 1).astype(np.float32)
+
+
+class TrimHold(Controller):
+    """Zero action: the trim commands of the episode, held."""
+
+    name = "trim_hold"
+
+
+class PaperAsymmetric(Controller):
+    """The paper's asymmetric manoeuvre (IV.A.2) as env actions: at the start of the
+    reference turn one gull goes from its trim to 0 deg (flat) with a 0.1 s ramp and
+    stays there. It is open loop: the wing on the side of the commanded turn's
+    *outside* is flattened (the measured sense: flattening the left gull from the
+    seagull trim turns right), whatever the size of the turn; with no turn
+    (task="hold") it holds trim."""
+
+    name = "paper_asymmetric"
+    ramp_s = 0.1
+
+    def __init__(self, env, turn_start_s: float | None = None):
+        super().__init__(env)
+        self.t0 = float(env.unwrapped.turn_start if turn_start_s is None else turn_start_s)
+        self.sign_flat_left = None
+
+    def virtual(self, o):
+        v = np.zeros(4)
+        if self.change == 0.0:
+            return v
+        f = min(max((self.t - self.t0) / self.ramp_s, 0.0), 1.0)
+        side = "gull_left" if self.change * self.outside_left > 0 else "gull_right"
+        dq = -self.trim.get(side, 0.0) / GULL_RAD * f  # to flat
+        # one gull alone: anti = +-dq/2 and sym = dq/2 move exactly that gull
+        v[0] = 0.5 * dq if side == "gull_left" else -0.5 * dq
+        v[1] = 0.5 * dq
+        return v
+
+    # flattening the left gull turns right (measured; see the module docstring)
+    outside_left = 1.0
+
+
+class PaperAntisymmetric(Controller):
+    """The paper's antisymmetric manoeuvre (IV.B.2) as env actions: at the start of the
+    reference turn the antisymmetric gull goes to +-``theta_deg`` with a 0.1 s ramp,
+    is held ``hold_s`` and restored with a 0.1 s ramp (the paper: 30 deg, 4 s). Open
+    loop, in the sense that turns the aircraft toward the commanded turn on this
+    model (negative antisymmetric action for a right turn, measured); from the
+    env's seagull trim a 30 deg fold is clipped at the hinge stop on one side."""
+
+    name = "paper_antisymmetric"
+    ramp_s = 0.1
+
+    def __init__(
+        self, env, theta_deg: float = 30.0, hold_s: float = 4.0, turn_start_s: float | None = None
+    ):
+        super().__init__(env)
+        self.theta = math.radians(theta_deg)
+        self.hold_s = hold_s
+        self.t0 = float(env.unwrapped.turn_start if turn_start_s is None else turn_start_s)
+
+    def virtual(self, o):
+        v = np.zeros(4)
+        if self.change == 0.0:
+            return v
+        up = min(max((self.t - self.t0) / self.ramp_s, 0.0), 1.0)
+        down = min(max((self.t - self.t0 - self.hold_s) / self.ramp_s, 0.0), 1.0)
+        v[0] = -math.copysign(1.0, self.change) * self.theta / GULL_RAD * (up - down)
+        return v
+
+
+class PID(Controller):
+    """Cascaded PID: heading error -> bank command -> antisymmetric gull, feeding back
+    the body roll angle; altitude -> pitch -> symmetric ruddervon; airspeed ->
+    throttle. The symmetric gull stays at trim.
+
+    Bank command: the coordinated-turn bank of the reference turn rate,
+    atan(V r_ref / g), plus ``k_psi`` times the heading error, limited to
+    ``max_bank_deg``. Roll loop: the antisymmetric gull is ``-(k_phi e_phi + k_i
+    int e_phi - k_p p)`` (negative antisymmetric = right roll, measured),
+    limited to ``max_anti_deg``. It reacts to the body roll at once: when the
+    fold's M4 first rolls the body away from the turn, it commands *more* fold,
+    the behaviour the paper warns about.
+    """
+
+    name = "pid"
+
+    def __init__(
+        self,
+        env,
+        k_psi=1.2,
+        k_phi=0.2,
+        k_phi_i=0.02,
+        k_p=0.08,
+        max_bank_deg=60.0,
+        max_anti_deg=12.0,
+        k_theta=0.12,
+        k_q=0.04,
+        k_h=0.006,
+        k_hdot=0.02,
+        k_h_i=0.0004,
+        k_n=0.1,
+        k_v=0.08,
+        k_v_i=0.02,
+    ):
+        super().__init__(env)
+        self.k_n = k_n
+        self.k = dict(
+            k_psi=k_psi,
+            k_phi=k_phi,
+            k_phi_i=k_phi_i,
+            k_p=k_p,
+            k_theta=k_theta,
+            k_q=k_q,
+            k_h=k_h,
+            k_hdot=k_hdot,
+            k_h_i=k_h_i,
+            k_v=k_v,
+            k_v_i=k_v_i,
+        )
+        self.max_bank = math.radians(max_bank_deg)
+        self.max_anti = math.radians(max_anti_deg)
+
+    def reset(self, obs, info=None):
+        super().reset(obs, info)
+        self.i_phi = 0.0
+        self.i_h = 0.0
+        self.i_v = 0.0
+
+    def bank_command(self, o):
+        k = self.k
+        e_psi = math.atan2(o[I_SERR], o[I_CERR])
+        r_ref = o[I_RREF] * S_RREF
+        ff = math.atan(self.V_ref * r_ref / G)
+        return float(np.clip(ff + k["k_psi"] * e_psi, -self.max_bank, self.max_bank))
+
+    def roll_channel(self, o, phi_cmd):
+        k = self.k
+        phi = math.atan2(o[I_SROLL], o[I_CROLL])
+        p = o[I_P] * S_P
+        e = phi_cmd - phi
+        self.i_phi = float(np.clip(self.i_phi + e * self.dt, -0.5, 0.5))
+        u = k["k_phi"] * e + k["k_phi_i"] * self.i_phi - k["k_p"] * p
+        return -float(np.clip(u, -self.max_anti, self.max_anti)) / GULL_RAD
+
+    def longitudinal(self, o, phi):
+        k = self.k
+        dh = o[I_DH] * S_DH
+        climb = o[I_CLIMB] * S_CLIMB
+        self.i_h = float(np.clip(self.i_h - dh * self.dt, -200.0, 200.0))
+        # a banked turn needs more lift: load factor 1/cos(phi) on the trim pitch attitude
+        n_extra = 1.0 / max(math.cos(phi), 0.3) - 1.0
+        theta_cmd = (
+            self.pitch0
+            + self.k_n * n_extra
+            - k["k_h"] * dh
+            - k["k_hdot"] * climb
+            + k["k_h_i"] * self.i_h
+        )
+        theta_cmd = float(np.clip(theta_cmd, self.pitch0 - 0.25, self.pitch0 + 0.25))
+        theta = math.atan2(o[I_SPITCH], o[I_CPITCH])
+        q = o[I_Q] * S_Q
+        # positive ruddervon = nose down (measured)
+        rv = -(k["k_theta"] * (theta_cmd - theta) - k["k_q"] * q) / RUDDERVON_RAD
+        dv = o[I_DV] * S_DV
+        self.i_v = float(np.clip(self.i_v - dv * self.dt, -20.0, 20.0))
+        thr = -k["k_v"] * dv + k["k_v_i"] * self.i_v
+        return rv, thr
+
+    def virtual(self, o):
+        phi = math.atan2(o[I_SROLL], o[I_CROLL])
+        anti = self.roll_channel(o, self.bank_command(o))
+        rv, thr = self.longitudinal(o, phi)
+        return np.array([anti, 0.0, rv, thr])
+
+
+class Shaped(PID):
+    """A classical controller that accounts for the morphing dynamics.
+
+    On top of :class:`PID`'s loops:
+
+    - command shaping: the bank command is rate limited (``bank_rate_deg_s``) and
+      led by ``lead_s`` of the reference (the reference's own turn rate is known),
+      so the fold starts before the heading error does;
+    - rate-limited morphing: the antisymmetric gull command moves at most
+      ``anti_rate_deg_s``, which bounds the fold's rate and acceleration and with
+      them the morphing moment M4 that causes the adverse roll;
+    - the roll feedback is low-passed (``roll_tau_s``) and its integrator frozen
+      while the body rolls against the command during a fold, so the transient
+      adverse roll from M4 is not fed back as if it were a bank error.
+    """
+
+    name = "shaped"
+
+    def __init__(
+        self, env, bank_rate_deg_s=30.0, anti_rate_deg_s=60.0, lead_s=1.5, roll_tau_s=0.15, **kw
+    ):
+        super().__init__(env, **kw)
+        self.bank_rate = math.radians(bank_rate_deg_s)
+        self.anti_rate = math.radians(anti_rate_deg_s) / GULL_RAD
+        self.lead_s = lead_s
+        self.roll_tau = roll_tau_s
+
+    def reset(self, obs, info=None):
+        super().reset(obs, info)
+        self.phi_cmd = 0.0
+        self.anti = 0.0
+        self.phi_f = self.roll0
+        self.r_prev = 0.0
+
+    def virtual(self, o):
+        r_ref = o[I_RREF] * S_RREF
+        # the reference rate is trapezoidal: extrapolate it lead_s ahead from its slope
+        dr = (r_ref - self.r_prev) / self.dt
+        self.r_prev = r_ref
+        r_lead = r_ref + dr * self.lead_s
+        o2 = o.copy()
+        o2[I_RREF] = r_lead / S_RREF
+        target = self.bank_command(o2)
+        step = self.bank_rate * self.dt
+        self.phi_cmd += float(np.clip(target - self.phi_cmd, -step, step))
+        phi = math.atan2(o[I_SROLL], o[I_CROLL])
+        a = self.dt / (self.roll_tau + self.dt)
+        self.phi_f += a * (phi - self.phi_f)
+        of = o.copy()
+        of[I_SROLL], of[I_CROLL] = math.sin(self.phi_f), math.cos(self.phi_f)
+        i_before = self.i_phi
+        anti_cmd = self.roll_channel(of, self.phi_cmd)
+        if (self.phi_cmd - self.phi_f) * (self.phi_f - self.roll0) < 0 and abs(self.t) < 1e9:
+            self.i_phi = i_before  # rolling the wrong way: do not wind up on it
+        s = self.anti_rate * self.dt
+        self.anti += float(np.clip(anti_cmd - self.anti, -s, s))
+        rv, thr = self.longitudinal(o, phi)
+        return np.array([self.anti, 0.0, rv, thr])
+
+
+CONTROLLERS = {c.name: c for c in (TrimHold, PaperAsymmetric, PaperAntisymmetric, PID, Shaped)}
+
+
+def make_controller(name: str, env, **kwargs) -> Controller:
+    """The controller ``name`` (one of ``CONTROLLERS``) for ``env``."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller={name!r}; allowed: {', '.join(CONTROLLERS)}")
+    return CONTROLLERS[name](env, **kwargs)

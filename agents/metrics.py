@@ -1,0 +1,180 @@
+"""Per-episode metrics of a turn, from the env's per-step ``info`` (no physics here).
+
+Definitions (the eval table and the experiment use these):
+
+- success: the env's own ``info["is_success"]`` on the last step;
+- heading RMSE: RMS over the episode of psi_ref(t) - psi(t), deg;
+- time to 5 deg: first time (s from the episode start) at which the heading is
+  within 5 deg of the final target heading (NaN if never);
+- altitude loss: the largest drop below the reference altitude, m (0 if none);
+- peak sideslip: max |beta|, deg;
+- adverse roll: the largest roll *opposite* to the commanded turn during the
+  first ``ADVERSE_WINDOW_S`` = 2 s of the turn (from the step at which the
+  reference heading starts to move), measured from the roll at that step (so the
+  start perturbation does not count), deg; 0 if the aircraft never rolls the
+  wrong way; NaN on a task without a turn;
+- peak |M4| and peak aero roll moment: max over the episode of the body-x
+  components of the morphing moment M4 and the aerodynamic moment, N m (NaN when
+  the env runs with ``step_diagnostics=False``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+ADVERSE_WINDOW_S = 2.0
+WITHIN_DEG = 5.0
+SERIES = (
+    "t",
+    "roll",
+    "heading",
+    "psi_ref",
+    "beta",
+    "alpha",
+    "altitude_error",
+    "airspeed_error",
+    "M4_x",
+    "M_aero_x",
+)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class EpisodeTracker:
+    """Accumulates one episode's ``info`` dicts; :meth:`summary` gives the metrics.
+
+    With ``record=True`` it also keeps the time series for plots (:attr:`series`),
+    including the morph commands and, when given, positions from the env.
+    """
+
+    def __init__(self, record: bool = False):
+        self.record = record
+        self.n = 0
+        self.sq_heading = 0.0
+        self.turn_sign = 0.0
+        self.t_turn = None
+        self.roll_turn = 0.0
+        self.adverse = 0.0
+        self.t_within = math.nan
+        self.alt_loss = 0.0
+        self.peak_beta = 0.0
+        self.peak_m4 = math.nan
+        self.peak_aero = math.nan
+        self.terms: dict[str, float] = {}
+        self.ret = 0.0
+        self.success = None
+        self.termination = None
+        self.t_end = 0.0
+        self.series: dict[str, list] = {k: [] for k in SERIES} if record else {}
+
+    def add(self, info: dict, reward: float | None = None) -> None:
+        if "heading_error" not in info:  # a reset info or a foreign env
+            return
+        self.n += 1
+        t = float(info["t"])
+        self.t_end = t
+        e = float(info["heading_error"])
+        self.sq_heading += e * e
+        e_target = float(info["heading_error_target"])
+        if self.n == 1:
+            # the first step is 20 ms into the episode: the heading has not moved yet
+            self.turn_sign = (
+                0.0 if abs(e_target) < math.radians(1.0) else math.copysign(1.0, e_target)
+            )
+        roll = float(info["roll"])
+        if self.t_turn is None and float(info.get("r_ref", 0.0)) != 0.0:
+            self.t_turn = t
+            self.roll_turn = roll
+        if self.t_turn is not None and t <= self.t_turn + ADVERSE_WINDOW_S:
+            self.adverse = max(self.adverse, -self.turn_sign * (roll - self.roll_turn))
+        if math.isnan(self.t_within) and abs(e_target) <= math.radians(WITHIN_DEG):
+            self.t_within = t
+        self.alt_loss = max(self.alt_loss, -float(info["altitude_error"]))
+        self.peak_beta = max(self.peak_beta, abs(float(info["beta"])))
+        if "M4" in info:
+            m4 = abs(float(np.asarray(info["M4"])[0]))
+            ma = abs(float(np.asarray(info["M_aero_b"])[0]))
+            self.peak_m4 = m4 if math.isnan(self.peak_m4) else max(self.peak_m4, m4)
+            self.peak_aero = ma if math.isnan(self.peak_aero) else max(self.peak_aero, ma)
+        for k, v in info.get("reward_terms", {}).items():
+            self.terms[k] = self.terms.get(k, 0.0) + float(v)
+        if reward is not None:
+            self.ret += float(reward)
+        if "is_success" in info:
+            self.success = bool(info["is_success"])
+        if info.get("termination"):
+            self.termination = info["termination"]
+        if self.record:
+            s = self.series
+            s["t"].append(t)
+            s["roll"].append(roll)
+            s["heading"].append(float(info["heading"]))
+            s["psi_ref"].append(float(info["psi_ref"]))
+            s["beta"].append(float(info["beta"]))
+            s["alpha"].append(float(info["alpha"]))
+            s["altitude_error"].append(float(info["altitude_error"]))
+            s["airspeed_error"].append(float(info["airspeed_error"]))
+            s["M4_x"].append(float(np.asarray(info["M4"])[0]) if "M4" in info else math.nan)
+            s["M_aero_x"].append(
+                float(np.asarray(info["M_aero_b"])[0]) if "M_aero_b" in info else math.nan
+            )
+
+    def summary(self) -> dict:
+        deg = math.degrees
+        return {
+            "success": bool(self.success) if self.success is not None else False,
+            "heading_rmse_deg": deg(math.sqrt(self.sq_heading / max(self.n, 1))),
+            "time_to_5deg_s": self.t_within,
+            "altitude_loss_m": self.alt_loss,
+            "peak_beta_deg": deg(self.peak_beta),
+            "adverse_roll_deg": deg(self.adverse) if self.turn_sign != 0.0 else math.nan,
+            "turn_sign": self.turn_sign,
+            "peak_M4_roll_Nm": self.peak_m4,
+            "peak_aero_roll_Nm": self.peak_aero,
+            "return": self.ret,
+            "length_s": self.t_end,
+            "termination": self.termination,
+            "termination_counts": {self.termination: 1} if self.termination else {},
+            "reward_terms": dict(self.terms),
+        }
+
+
+def aggregate(episodes: list[dict]) -> dict:
+    """Means over episodes (success as a rate; NaN-aware for optional metrics)."""
+
+    def mean(key):
+        v = np.array([e[key] for e in episodes], float)
+        v = v[np.isfinite(v)]
+        return float(v.mean()) if v.size else math.nan
+
+    def peak(key):
+        v = np.array([e[key] for e in episodes], float)
+        v = v[np.isfinite(v)]
+        return float(v.max()) if v.size else math.nan
+
+    n = len(episodes)
+    reasons: dict[str, int] = {}
+    for e in episodes:
+        if e["termination"]:
+            reasons[e["termination"]] = reasons.get(e["termination"], 0) + 1
+    return {
+        "n_episodes": n,
+        "success_rate": float(np.mean([e["success"] for e in episodes])) if n else math.nan,
+        "heading_rmse_deg": mean("heading_rmse_deg"),
+        "time_to_5deg_s": mean("time_to_5deg_s"),
+        "reached_5deg_rate": float(np.mean([math.isfinite(e["time_to_5deg_s"]) for e in episodes]))
+        if n
+        else math.nan,
+        "altitude_loss_m": mean("altitude_loss_m"),
+        "peak_beta_deg": mean("peak_beta_deg"),
+        "adverse_roll_deg": mean("adverse_roll_deg"),
+        "adverse_roll_max_deg": peak("adverse_roll_deg"),
+        "peak_M4_roll_Nm": mean("peak_M4_roll_Nm"),
+        "peak_aero_roll_Nm": mean("peak_aero_roll_Nm"),
+        "return": mean("return"),
+        "terminations": reasons,
+    }

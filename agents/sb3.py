@@ -1,0 +1,184 @@
+"""Stable-Baselines3 helpers: the env factory, VecNormalize and training callbacks.
+
+Everything here uses the env through its public API (``gym.make`` and its
+``info`` keys), so that it works unchanged on a single env, SB3's vector envs
+and the env's own batched vector env.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+
+import gymnasium as gym
+import numpy as np
+
+import morphgym  # noqa: F401  (registers MorphingGullWing-v0)
+from agents.metrics import EpisodeTracker
+
+ENV_ID = "MorphingGullWing-v0"
+# what SB3's Monitor writes per episode beside return and length
+MONITOR_KEYS = ("is_success",)
+
+
+def make_env(
+    env_kwargs: dict | None = None,
+    seed: int | None = None,
+    rank: int = 0,
+    monitor_dir: str | None = None,
+    env_id: str = ENV_ID,
+):
+    """A thunk building one Monitor-wrapped env (the SubprocVecEnv/DummyVecEnv form).
+
+    Seeds: env ``rank`` is reset once with ``seed + rank`` and draws its later
+    episodes from its own generator, as gymnasium's vector envs seed theirs.
+    """
+    from stable_baselines3.common.monitor import Monitor
+
+    kw = dict(env_kwargs or {})
+
+    def _init():
+        env = gym.make(env_id, **kw)
+        path = None if monitor_dir is None else os.path.join(monitor_dir, str(rank))
+        env = Monitor(env, path, info_keywords=MONITOR_KEYS)
+        if seed is not None:
+            env.reset(seed=seed + rank)
+            env.action_space.seed(seed + rank)
+        return env
+
+    return _init
+
+
+def batched_available(env_id: str = ENV_ID) -> bool:
+    """True when the env registers its own batched vector env (issue 9's path)."""
+    spec = gym.spec(env_id)
+    return getattr(spec, "vector_entry_point", None) is not None and _sb3_adapter() is not None
+
+
+def _sb3_adapter():
+    """The env package's adapter from its gymnasium VectorEnv to an SB3 VecEnv, if any."""
+    for mod, name in (("morphgym.envs.vector", "SB3VecEnv"), ("morphgym.envs.sb3", "SB3VecEnv")):
+        try:
+            m = __import__(mod, fromlist=[name])
+        except ImportError:
+            continue
+        if hasattr(m, name):
+            return getattr(m, name)
+    return None
+
+
+def make_vec_env(
+    n_envs: int = 1,
+    env_kwargs: dict | None = None,
+    seed: int | None = None,
+    vec: str = "auto",
+    monitor_dir: str | None = None,
+    env_id: str = ENV_ID,
+):
+    """An SB3 VecEnv of ``n_envs`` envs, each episode monitored.
+
+    ``vec``: "batched" (the env's own compiled vector env, through its SB3
+    adapter), "subproc" (SubprocVecEnv, one process per env), "dummy" (all in
+    this process) or "auto": batched when the env provides it, else subproc for
+    n_envs > 1 and dummy for one env.
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    if not isinstance(n_envs, int) or n_envs < 1:
+        raise ValueError(f"n_envs={n_envs!r}: must be an integer >= 1")
+    if vec not in ("auto", "batched", "subproc", "dummy"):
+        raise ValueError(f"vec={vec!r}; allowed: 'auto', 'batched', 'subproc', 'dummy'")
+    if vec == "auto":
+        vec = "batched" if batched_available(env_id) else ("subproc" if n_envs > 1 else "dummy")
+    if vec == "batched":
+        adapter = _sb3_adapter()
+        if adapter is None or getattr(gym.spec(env_id), "vector_entry_point", None) is None:
+            raise ValueError("vec='batched': this morphgym has no batched vector env yet")
+        venv = gym.make_vec(
+            env_id,
+            num_envs=n_envs,
+            vectorization_mode="vector_entry_point",
+            **dict(env_kwargs or {}),
+        )
+        sb3 = adapter(venv)
+        if seed is not None:
+            sb3.seed(seed)
+        path = None if monitor_dir is None else os.path.join(monitor_dir, "vec")
+        return VecMonitor(sb3, path, info_keywords=MONITOR_KEYS)
+    fns = [make_env(env_kwargs, seed, i, monitor_dir, env_id) for i in range(n_envs)]
+    if vec == "subproc":
+        from morphgym.warmup import ensure_compiled
+
+        ensure_compiled()  # compile once here, not once per worker
+        return SubprocVecEnv(fns, start_method="forkserver")
+    return DummyVecEnv(fns)
+
+
+def normalize(venv, path: str | None = None, training: bool = True, **kwargs):
+    """Wrap ``venv`` in VecNormalize, fresh or loaded from ``path``.
+
+    For evaluation (``training=False``) the statistics are frozen and rewards are
+    left raw, so that reported returns are the env's own.
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if path is not None:
+        vn = VecNormalize.load(path, venv)
+    else:
+        kw = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "gamma": 0.99}
+        kw.update(kwargs)
+        vn = VecNormalize(venv, **kw)
+    vn.training = training
+    if not training:
+        vn.norm_reward = False
+    return vn
+
+
+def _callbacks():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class MorphingLogCallback(BaseCallback):
+        """Logs, per finished episode, the sum of each reward term, success, the
+        adverse roll (deg) and the termination reason, averaged over the last
+        ``window`` episodes (TensorBoard ``morph/*``)."""
+
+        def __init__(self, window: int = 20, verbose: int = 0):
+            super().__init__(verbose)
+            self.window = window
+            self.trackers: list[EpisodeTracker] = []
+            self.done: list[dict] = []
+
+        def _on_training_start(self) -> None:
+            self.trackers = [EpisodeTracker() for _ in range(self.training_env.num_envs)]
+
+        def _on_step(self) -> bool:
+            infos: Sequence[dict] = self.locals["infos"]
+            dones = self.locals["dones"]
+            for i, info in enumerate(infos):
+                self.trackers[i].add(info)
+                if dones[i]:
+                    self.done.append(self.trackers[i].summary())
+                    self.trackers[i] = EpisodeTracker()
+            if self.done and any(dones):
+                last = self.done[-self.window :]
+                for key in last[0]:
+                    vals = [d[key] for d in last if isinstance(d.get(key), int | float | bool)]
+                    vals = [float(v) for v in vals if v is not None and math.isfinite(float(v))]
+                    if vals:
+                        self.logger.record(f"morph/{key}", float(np.mean(vals)))
+                terms = {}
+                for d in last:
+                    for t in d.get("termination_counts", {}):
+                        terms[t] = terms.get(t, 0) + 1
+                for t, c in terms.items():
+                    self.logger.record(f"morph/termination_{t}", c / len(last))
+            return True
+
+    return MorphingLogCallback
+
+
+def __getattr__(name):  # SB3 imported lazily: agents.controllers must not need torch
+    if name == "MorphingLogCallback":
+        return _callbacks()
+    raise AttributeError(name)

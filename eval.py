@@ -1,0 +1,282 @@
+"""Evaluate a saved policy or a classical controller on MorphingGullWing-v0.
+
+Examples::
+
+    python eval.py --controller pid --episodes 20 --env-kwargs actuation=antisymmetric
+    python eval.py --model agents/pretrained/ppo_antisymmetric.zip --episodes 100 \\
+        --json out/ppo.json --plots out/ppo
+    python eval.py --controller shaped --controller pid --episodes 10   # several at once
+
+Episode i is reset with seed ``--seed + i``, so every controller meets the same
+episodes. The table's columns are defined in agents/metrics.py: success rate,
+heading RMSE (deg), time to within 5 deg of the target (s, over the episodes
+that get there), altitude loss (m), peak sideslip (deg), adverse roll (deg, the
+largest roll opposite to the turn in its first 2 s) and the peak |M4| against
+the peak aerodynamic roll moment (N m).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+COLUMNS = (
+    ("success_rate", "success", "{:.0%}"),
+    ("heading_rmse_deg", "hdg RMSE deg", "{:.1f}"),
+    ("time_to_5deg_s", "t<5deg s", "{:.1f}"),
+    ("altitude_loss_m", "alt loss m", "{:.1f}"),
+    ("peak_beta_deg", "peak beta deg", "{:.2f}"),
+    ("adverse_roll_deg", "adverse roll deg", "{:.2f}"),
+    ("peak_M4_roll_Nm", "peak|M4x| Nm", "{:.1f}"),
+    ("peak_aero_roll_Nm", "peak|Lx| Nm", "{:.1f}"),
+)
+
+
+def parse_env_kwargs(items):
+    from train import parse_kv
+
+    return parse_kv(items, "--env-kwargs")
+
+
+def make_agent(spec: str, env):
+    """'controller:NAME' or 'model:PATH' -> (name, agent with reset/__call__)."""
+    kind, _, what = spec.partition(":")
+    if kind == "controller":
+        from agents.controllers import make_controller
+
+        return what, make_controller(what, env)
+    from agents.policies import SB3Policy
+
+    p = SB3Policy(what)
+    return p.name, p
+
+
+def run_episodes(agent, env, episodes: int, seed: int, record: int = 0, options=None):
+    """Episodes seeded seed, seed+1, ...: (per-episode summaries, recorded episodes).
+
+    The first ``record`` episodes keep their time series and ``History`` for plots."""
+    from agents.metrics import EpisodeTracker
+
+    summaries, recorded = [], []
+    for i in range(episodes):
+        obs, info = env.reset(seed=seed + i, options=options)
+        agent.reset(obs, info)
+        tr = EpisodeTracker(record=i < record)
+        done = False
+        while not done:
+            obs, r, term, trunc, info = env.step(agent(obs, info))
+            tr.add(info, r)
+            done = term or trunc
+        s = tr.summary()
+        s["seed"] = seed + i
+        summaries.append(s)
+        if i < record:
+            recorded.append((tr.series, env.unwrapped.history()))
+    return summaries, recorded
+
+
+def fmt_row(name, agg):
+    cells = [name]
+    for key, _, f in COLUMNS:
+        v = agg[key]
+        cells.append("-" if v is None or (isinstance(v, float) and math.isnan(v)) else f.format(v))
+    return cells
+
+
+def print_table(rows, file=sys.stdout):
+    head = ["agent"] + [h for _, h, _ in COLUMNS]
+    cells = [head] + rows
+    w = [max(len(r[j]) for r in cells) for j in range(len(head))]
+    for k, r in enumerate(cells):
+        print("  ".join(c.rjust(w[j]) if j else c.ljust(w[j]) for j, c in enumerate(r)), file=file)
+        if k == 0:
+            print("  ".join("-" * x for x in w), file=file)
+
+
+def plot_episode(series, hist, path, title):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    deg = np.degrees
+    t = np.asarray(series["t"])
+    fig = plt.figure(figsize=(14, 10))
+    ax = [fig.add_subplot(3, 3, k) for k in range(1, 8)]
+    ax[0].plot(t, deg(series["roll"]))
+    ax[0].set_ylabel("roll (deg)")
+    ax[1].plot(t, deg(np.unwrap(series["heading"])), label="heading")
+    ax[1].plot(t, deg(np.unwrap(series["psi_ref"])), "--", label="reference")
+    ax[1].set_ylabel("heading (deg)")
+    ax[1].legend()
+    ax[2].plot(t, deg(series["beta"]))
+    ax[2].set_ylabel("sideslip beta (deg)")
+    ax[3].plot(t, deg(series["alpha"]))
+    ax[3].set_ylabel("alpha (deg)")
+    names = list(hist.morph_names)
+    for j, n in enumerate(names):
+        if n.startswith("gull"):
+            ax[4].plot(hist.t - hist.t[0], deg(hist.q[:, j]), label=n)
+    ax[4].set_ylabel("gull angle (deg)")
+    ax[4].legend()
+    ax[5].plot(t, series["M4_x"], label="M4 (morphing)")
+    ax[5].plot(t, series["M_aero_x"], label="aerodynamic")
+    ax[5].set_ylabel("roll moment (N m)")
+    ax[5].legend()
+    for a in ax[:6]:
+        a.set_xlabel("t (s)")
+        a.grid(alpha=0.3)
+    ax[6].remove()
+    a3 = fig.add_subplot(3, 3, (7, 9), projection="3d")
+    R = hist.R_e
+    a3.plot(R[:, 1], R[:, 0], -R[:, 2])
+    a3.set_xlabel("east (m)")
+    a3.set_ylabel("north (m)")
+    a3.set_zlabel("altitude (m)")
+    a3.set_title("trajectory")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def evaluate(specs, episodes, seed, env_kwargs, diagnostics=True, plots=None, record=1):
+    """Evaluate every agent of ``specs``; returns {name: result dict}."""
+    import gymnasium as gym
+
+    import morphgym  # noqa: F401
+    from agents.metrics import aggregate
+
+    results = {}
+    for spec in specs:
+        kw = {}
+        if spec.startswith("model:"):
+            from agents.policies import sidecars
+
+            kw.update(sidecars(spec[len("model:") :])[1]["env_kwargs"])
+        kw.update(env_kwargs)
+        kw["step_diagnostics"] = diagnostics
+        env = gym.make("MorphingGullWing-v0", **kw)
+        name, agent = make_agent(spec, env)
+        t0 = time.time()
+        eps, rec = run_episodes(agent, env, episodes, seed, record if plots else 0)
+        wall = time.time() - t0
+        agg = aggregate(eps)
+        agg.update(
+            {
+                "agent": name,
+                "env_kwargs": {k: v for k, v in kw.items()},
+                "seed": seed,
+                "wall_s": round(wall, 1),
+                "episodes": eps,
+            }
+        )
+        results[name] = agg
+        if plots:
+            os.makedirs(plots, exist_ok=True)
+            for i, (series, hist) in enumerate(rec):
+                sign = eps[i]["turn_sign"]
+                plot_episode(
+                    series,
+                    hist,
+                    os.path.join(plots, f"{name}_ep{i}.png"),
+                    f"{name}, episode seed {seed + i} (turn sign {sign:+.0f})",
+                )
+        env.close()
+    return results
+
+
+def build_parser():
+    p = argparse.ArgumentParser(
+        prog="eval.py",
+        description="Evaluate saved SB3 policies and/or classical controllers on "
+        "MorphingGullWing-v0 over seeded episodes; prints the comparison table.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument(
+        "--model",
+        action="append",
+        default=[],
+        metavar="PATH",
+        help="an SB3 .zip (train.py run or agents/pretrained); repeatable",
+    )
+    p.add_argument(
+        "--controller",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="trim_hold, paper_asymmetric, paper_antisymmetric, pid or shaped; repeatable",
+    )
+    p.add_argument("--episodes", type=int, default=10, help="episodes per agent")
+    p.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
+    p.add_argument(
+        "--env-kwargs",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="env kwargs (over a model's own), e.g. actuation=antisymmetric heading_change_deg=90",
+    )
+    p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON")
+    p.add_argument("--plots", default=None, metavar="DIR", help="write per-episode figures")
+    p.add_argument("--plot-episodes", type=int, default=1, help="episodes per agent to plot")
+    p.add_argument(
+        "--no-diagnostics",
+        action="store_true",
+        help="run without the env's M1-M4 diagnostics (faster; no M4 columns)",
+    )
+    return p
+
+
+def clean(x):
+    """JSON-safe: NaN and inf become null, numpy scalars plain numbers."""
+    if isinstance(x, dict):
+        return {str(k): clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [clean(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def main(argv=None) -> int:
+    p = build_parser()
+    a = p.parse_args(argv)
+    from agents.controllers import CONTROLLERS
+
+    if not a.model and not a.controller:
+        p.error("give at least one --model PATH or --controller NAME")
+    for c in a.controller:
+        if c not in CONTROLLERS:
+            p.error(f"--controller {c!r}: allowed: {', '.join(CONTROLLERS)}")
+    for m in a.model:
+        if not (m.endswith(".zip") and os.path.exists(m)):
+            p.error(f"--model {m!r}: no such .zip file")
+    if a.episodes < 1:
+        p.error(f"--episodes {a.episodes}: must be >= 1")
+    try:
+        env_kwargs = parse_env_kwargs(a.env_kwargs)
+        specs = [f"model:{m}" for m in a.model] + [f"controller:{c}" for c in a.controller]
+        res = evaluate(
+            specs, a.episodes, a.seed, env_kwargs, not a.no_diagnostics, a.plots, a.plot_episodes
+        )
+    except ValueError as e:
+        p.error(str(e))
+    print(f"{a.episodes} episodes per agent, seeds {a.seed}..{a.seed + a.episodes - 1}")
+    print_table([fmt_row(n, r) for n, r in res.items()])
+    if a.json:
+        out = res if len(res) > 1 else next(iter(res.values()))
+        os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
+        with open(a.json, "w") as f:
+            json.dump(clean(out), f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,199 @@
+"""train.py and eval.py as a user runs them: subprocesses in a temporary directory."""
+
+import json
+import os
+
+import pytest
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# short episodes (the hold task, 2 s) keep the subprocess runs to seconds of simulation
+SHORT = ["task=hold", "episode_s=2.0", "success_hold_s=1.0", "turbulence=none"]
+
+
+def _train(runner, tmp_path, algo, steps, extra=()):
+    args = [
+        "train.py",
+        "--algo",
+        algo,
+        "--timesteps",
+        str(steps),
+        "--log-dir",
+        str(tmp_path),
+        "--run-name",
+        algo,
+        "--eval-freq",
+        "100",
+        "--eval-episodes",
+        "1",
+        "--save-freq",
+        "100",
+        "--no-progress",
+        "--env-kwargs",
+        *SHORT,
+        *extra,
+    ]
+    return runner(args)
+
+
+def test_ppo_smoke_and_resume(runner, tmp_path):
+    p = _train(
+        runner,
+        tmp_path,
+        "ppo",
+        128,
+        ["--n-envs", "2", "--hyperparams", "n_steps=64", "batch_size=64"],
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    run = tmp_path / "ppo"
+    for f in (
+        "config.yml",
+        "args.yml",
+        "command.txt",
+        "model.zip",
+        "vecnormalize.pkl",
+        "best_model/best_model.zip",
+        "best_model/vecnormalize.pkl",
+    ):
+        assert (run / f).exists(), f
+    assert list((run / "checkpoints").glob("model_*_steps.zip"))
+    assert list((run / "tb").iterdir())
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    assert (
+        cfg["env_kwargs"]["task"] == "hold" and cfg["env_kwargs"]["actuation"] == "antisymmetric"
+    )
+    assert cfg["hyperparams"]["n_steps"] == 64
+    assert cfg["vec"] in ("SubprocVecEnv", "VecMonitor")
+    # resume: continues from the newest checkpoint up to the new total
+    p = runner(["train.py", "--resume", str(run), "--timesteps", "256", "--no-progress"])
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "resuming from" in p.stdout
+    timing = yaml.safe_load((run / "timing.yml").read_text())
+    assert timing[-1]["total_steps"] >= 256
+    assert len((run / "command.txt").read_text().splitlines()) == 2
+    # the run's own model evaluates through eval.py (config.yml gives its env kwargs)
+    out = tmp_path / "ev.json"
+    p = runner(
+        [
+            "eval.py",
+            "--model",
+            str(run / "model.zip"),
+            "--episodes",
+            "1",
+            "--json",
+            str(out),
+            "--no-diagnostics",
+        ]
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads(out.read_text())
+    assert r["env_kwargs"]["task"] == "hold"
+
+
+def test_sac_smoke(runner, tmp_path):
+    p = _train(runner, tmp_path, "sac", 200, ["--hyperparams", "learning_starts=50"])
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert (tmp_path / "sac" / "model.zip").exists()
+    assert (tmp_path / "sac" / "vecnormalize.pkl").exists()
+
+
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (["--algo", "a2c"], "invalid choice"),
+        (["--timesteps", "0"], "--timesteps 0"),
+        (["--env-kwargs", "actuation"], "expected key=value"),
+        (["--env-kwargs", "actuation=sideways", "--timesteps", "1"], "actuation='sideways'"),
+        (["--resume", "/nonexistent/run"], "no such run directory"),
+    ],
+)
+def test_train_bad_arguments_one_line(runner, args, msg):
+    p = runner(["train.py", *args])
+    assert p.returncode == 2
+    err = [ln for ln in p.stderr.strip().splitlines() if ln.startswith("train.py: error")]
+    assert len(err) == 1 and msg in err[0], p.stderr[-2000:]
+    assert "Traceback" not in p.stderr
+
+
+def test_help_is_complete(runner):
+    p = runner(["train.py", "--help"])
+    assert p.returncode == 0
+    for opt in (
+        "--algo",
+        "--timesteps",
+        "--n-envs",
+        "--seed",
+        "--env-kwargs",
+        "--hyperparams",
+        "--resume",
+        "--eval-freq",
+        "--save-freq",
+        "--threads",
+        "--backend",
+    ):
+        assert opt in p.stdout
+    p = runner(["eval.py", "--help"])
+    for opt in ("--model", "--controller", "--episodes", "--env-kwargs", "--json", "--plots"):
+        assert opt in p.stdout
+
+
+def test_eval_bad_arguments(runner):
+    p = runner(["eval.py", "--controller", "bangbang"])
+    assert p.returncode == 2 and "allowed: trim_hold" in p.stderr
+    p = runner(["eval.py", "--episodes", "3"])
+    assert p.returncode == 2 and "--model PATH or --controller NAME" in p.stderr
+
+
+def test_eval_every_controller_and_plots(runner, tmp_path):
+    names = ["trim_hold", "paper_asymmetric", "paper_antisymmetric", "pid", "shaped"]
+    args = [
+        "eval.py",
+        "--episodes",
+        "1",
+        "--json",
+        str(tmp_path / "c.json"),
+        "--plots",
+        str(tmp_path / "fig"),
+        "--env-kwargs",
+        *SHORT,
+        "actuation=antisymmetric",
+    ]
+    for n in names:
+        args += ["--controller", n]
+    p = runner(args)
+    assert p.returncode == 0, p.stderr[-3000:]
+    res = json.loads((tmp_path / "c.json").read_text())
+    assert sorted(res) == sorted(names)
+    for n in names:
+        r = res[n]
+        for k in ("success_rate", "heading_rmse_deg", "adverse_roll_deg", "episodes"):
+            assert k in r
+        assert (tmp_path / "fig" / f"{n}_ep0.png").stat().st_size > 10_000
+        assert r["peak_M4_roll_Nm"] is not None  # diagnostics on by default
+    assert "success" in p.stdout and "adverse roll deg" in p.stdout
+
+
+SHIPPED = os.path.join(ROOT, "agents", "pretrained", "ppo_antisymmetric.zip")
+
+
+def test_eval_shipped_policy(runner, tmp_path):
+    assert os.path.exists(SHIPPED), "the shipped antisymmetric PPO is missing"
+    out = tmp_path / "p.json"
+    p = runner(
+        [
+            "eval.py",
+            "--model",
+            SHIPPED,
+            "--episodes",
+            "1",
+            "--json",
+            str(out),
+            "--no-diagnostics",
+            "--env-kwargs",
+            *SHORT,
+        ]
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads(out.read_text())
+    assert r["env_kwargs"]["actuation"] == "antisymmetric"
+    assert r["n_episodes"] == 1 and len(r["episodes"]) == 1

@@ -1,0 +1,383 @@
+"""Train PPO or SAC on MorphingGullWing-v0 (rl-baselines3-zoo style).
+
+Examples::
+
+    python train.py --algo ppo --timesteps 200000 --n-envs 2 --seed 0
+    python train.py --algo sac --env-kwargs actuation=independent
+    python train.py --algo ppo --resume runs/ppo_antisymmetric_s0
+    python train.py --backend rllib --timesteps 20000        # Ray RLlib PPO
+
+Hyperparameters come from agents/hyperparams/{algo}.yml (the env id's entry,
+the same file ``rl_zoo3 train --conf-file`` reads); ``--hyperparams k=v``
+overrides single entries and ``--env-kwargs k=v`` the env kwargs. Each run
+directory holds config.yml (the resolved hyperparameters and env kwargs),
+args.yml, command.txt, model.zip (final), vecnormalize.pkl, best_model/ (the
+EvalCallback's best, with its vecnormalize.pkl), checkpoints/, tb/ (TensorBoard)
+and monitor/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import os
+import shlex
+import sys
+import time
+
+import yaml
+
+from agents.sb3 import ENV_ID
+
+ALGOS = ("ppo", "sac")
+HERE = os.path.dirname(os.path.abspath(__file__))
+HYPER_DIR = os.path.join(HERE, "agents", "hyperparams")
+
+
+def parse_kv(items: list[str] | None, what: str) -> dict:
+    """``["a=1", "b=(1, 2)", "c=full"]`` -> {"a": 1, "b": (1, 2), "c": "full"}."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"{what} {item!r}: expected key=value")
+        k, v = item.split("=", 1)
+        if not k.isidentifier():
+            raise ValueError(f"{what} {item!r}: {k!r} is not a valid name")
+        try:
+            out[k] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            out[k] = v  # a bare word: a string such as actuation=independent
+    return out
+
+
+def load_hyperparams(algo: str, env_id: str = ENV_ID, conf_file: str | None = None) -> dict:
+    path = conf_file or os.path.join(HYPER_DIR, f"{algo}.yml")
+    with open(path) as f:
+        conf = yaml.safe_load(f)
+    if env_id not in conf:
+        raise ValueError(f"{path}: no entry for env id {env_id!r} (has {', '.join(conf)})")
+    return dict(conf[env_id])
+
+
+def _eval_kwargs_string(s):
+    """rl-zoo's string-valued entries (policy_kwargs, normalize) are Python dict
+    expressions; evaluated with only dict and the activation classes in scope."""
+    if not isinstance(s, str):
+        return s
+    import torch.nn as nn
+
+    return eval(s, {"__builtins__": {}}, {"dict": dict, "nn": nn})  # noqa: S307
+
+
+def resolve(args) -> tuple[dict, dict, dict]:
+    """(hyperparameters for the SB3 constructor, VecNormalize kwargs or None, env kwargs)."""
+    hp = load_hyperparams(args.algo, args.env, args.conf_file)
+    hp.update(parse_kv(args.hyperparams, "--hyperparams"))
+    env_kwargs = dict(hp.pop("env_kwargs", {}) or {})
+    env_kwargs.update(parse_kv(args.env_kwargs, "--env-kwargs"))
+    n_envs = int(hp.pop("n_envs", 1))
+    n_timesteps = int(float(hp.pop("n_timesteps", 100000)))
+    norm = hp.pop("normalize", False)
+    norm = _eval_kwargs_string(norm)
+    if norm is True:
+        norm = {}
+    if "policy_kwargs" in hp:
+        hp["policy_kwargs"] = _eval_kwargs_string(hp["policy_kwargs"])
+    for k in ("learning_rate", "clip_range"):
+        if isinstance(hp.get(k), str):
+            raise ValueError(f"{k}={hp[k]!r}: schedules are not supported, give a number")
+    if args.n_envs is None:
+        args.n_envs = n_envs
+    if args.timesteps is None:
+        args.timesteps = n_timesteps
+    return hp, (norm if norm is not False else None), env_kwargs
+
+
+def run_dir_for(args, env_kwargs) -> str:
+    if args.resume:
+        return args.resume
+    name = args.run_name or (
+        f"{args.algo}_{env_kwargs.get('actuation', 'independent')}"
+        f"{'_' + env_kwargs['model'] if 'model' in env_kwargs else ''}_s{args.seed}"
+    )
+    path = os.path.join(args.log_dir, name)
+    if os.path.exists(path):
+        i = 1
+        while os.path.exists(f"{path}_{i}"):
+            i += 1
+        path = f"{path}_{i}"
+    return path
+
+
+def latest_checkpoint(run: str):
+    """(model path, vecnormalize path, steps) of the newest checkpoint in ``run``."""
+    ck = os.path.join(run, "checkpoints")
+    best = None
+    if os.path.isdir(ck):
+        for f in os.listdir(ck):
+            if f.startswith("model_") and f.endswith("_steps.zip"):
+                steps = int(f[len("model_") : -len("_steps.zip")])
+                if best is None or steps > best[2]:
+                    vn = os.path.join(ck, f"model_vecnormalize_{steps}_steps.pkl")
+                    best = (os.path.join(ck, f), vn if os.path.exists(vn) else None, steps)
+    if best is None and os.path.exists(os.path.join(run, "model.zip")):
+        vn = os.path.join(run, "vecnormalize.pkl")
+        best = (os.path.join(run, "model.zip"), vn if os.path.exists(vn) else None, -1)
+    return best
+
+
+def train_sb3(args) -> str:
+    import torch
+
+    torch.set_num_threads(args.threads)
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import (
+        CallbackList,
+        CheckpointCallback,
+        EvalCallback,
+    )
+
+    from agents.sb3 import MorphingLogCallback, make_vec_env, normalize
+
+    if args.resume:
+        if not os.path.isdir(args.resume):
+            raise ValueError(f"--resume {args.resume!r}: no such run directory")
+        with open(os.path.join(args.resume, "args.yml")) as f:
+            old = yaml.safe_load(f)
+        for k in ("algo", "env", "seed", "env_kwargs", "hyperparams", "conf_file", "n_envs"):
+            setattr(args, k, old.get(k))
+        if args.timesteps is None:
+            args.timesteps = old.get("timesteps")
+    hp, norm, env_kwargs = resolve(args)
+    run = run_dir_for(args, env_kwargs)
+    os.makedirs(run, exist_ok=True)
+    cls = {"ppo": PPO, "sac": SAC}[args.algo]
+
+    import gymnasium as gym
+
+    gym.make(args.env, **env_kwargs).close()  # bad env kwargs: a ValueError here, not in a worker
+    venv = make_vec_env(
+        args.n_envs, env_kwargs, args.seed, args.vec, os.path.join(run, "monitor"), args.env
+    )
+    eval_kwargs = dict(env_kwargs)
+    eval_env = make_vec_env(1, eval_kwargs, args.seed + 10_000, "dummy", None, args.env)
+    resumed = latest_checkpoint(run) if args.resume else None
+    if args.resume and resumed is None:
+        raise ValueError(f"--resume {args.resume!r}: no checkpoint or model.zip in it")
+    if norm is not None:
+        venv = normalize(venv, resumed[1] if resumed and resumed[1] else None, True, **norm)
+        eval_env = normalize(eval_env, None, False, **norm)
+    if resumed:
+        model = cls.load(
+            resumed[0], env=venv, device=args.device, tensorboard_log=os.path.join(run, "tb")
+        )
+        print(f"resuming from {resumed[0]} at {model.num_timesteps} steps", flush=True)
+    else:
+        model = cls(
+            env=venv,
+            seed=args.seed,
+            verbose=args.verbose,
+            device=args.device,
+            tensorboard_log=os.path.join(run, "tb"),
+            **hp,
+        )
+
+    config = {
+        "algo": args.algo,
+        "env_id": args.env,
+        "env_kwargs": env_kwargs,
+        "hyperparams": hp,
+        "normalize": norm,
+        "n_envs": args.n_envs,
+        "vec": type(venv.venv if norm is not None else venv).__name__,
+    }
+    if not resumed:
+        with open(os.path.join(run, "config.yml"), "w") as f:
+            yaml.safe_dump(config, f, sort_keys=False)
+    with open(os.path.join(run, "args.yml"), "w") as f:
+        yaml.safe_dump(vars(args), f, sort_keys=False)
+    with open(os.path.join(run, "command.txt"), "a") as f:
+        f.write(shlex.join([sys.executable, *sys.argv]) + "\n")
+
+    save_freq = max(args.save_freq // args.n_envs, 1)
+    eval_freq = max(args.eval_freq // args.n_envs, 1)
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SaveVecNormalizeOnBest(BaseCallback):
+        def _on_step(self) -> bool:
+            if norm is not None:
+                model.get_vec_normalize_env().save(
+                    os.path.join(run, "best_model", "vecnormalize.pkl")
+                )
+            return True
+
+    cbs = [
+        MorphingLogCallback(),
+        CheckpointCallback(
+            save_freq,
+            os.path.join(run, "checkpoints"),
+            name_prefix="model",
+            save_vecnormalize=norm is not None,
+        ),
+    ]
+    if args.eval_episodes > 0:
+        cbs.append(
+            EvalCallback(
+                eval_env,
+                n_eval_episodes=args.eval_episodes,
+                eval_freq=eval_freq,
+                best_model_save_path=os.path.join(run, "best_model"),
+                log_path=os.path.join(run, "eval"),
+                deterministic=True,
+                callback_on_new_best=SaveVecNormalizeOnBest(),
+                verbose=args.verbose,
+            )
+        )
+    remaining = args.timesteps - (model.num_timesteps if resumed else 0)
+    t0 = time.time()
+    if remaining > 0:
+        model.learn(
+            remaining,
+            callback=CallbackList(cbs),
+            progress_bar=args.progress,
+            reset_num_timesteps=not resumed,
+            tb_log_name=args.algo,
+        )
+    wall = time.time() - t0
+    model.save(os.path.join(run, "model.zip"))
+    if norm is not None:
+        model.get_vec_normalize_env().save(os.path.join(run, "vecnormalize.pkl"))
+    with open(os.path.join(run, "timing.yml"), "a") as f:
+        yaml.safe_dump(
+            [
+                {
+                    "steps": int(max(remaining, 0)),
+                    "wall_s": round(wall, 1),
+                    "steps_per_s": round(max(remaining, 0) / max(wall, 1e-9), 1),
+                    "total_steps": int(model.num_timesteps),
+                }
+            ],
+            f,
+        )
+    venv.close()
+    eval_env.close()
+    print(f"run directory: {run}  ({int(max(remaining, 0))} steps in {wall:.0f} s)", flush=True)
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="train.py",
+        description="Train PPO or SAC on MorphingGullWing-v0 with Stable-Baselines3 (or PPO "
+        "with Ray RLlib). Hyperparameters: agents/hyperparams/{algo}.yml, keyed by env id.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--algo", choices=ALGOS, default="ppo", help="learning algorithm")
+    p.add_argument("--env", default=ENV_ID, help="registered env id")
+    p.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="total env steps (default: n_timesteps of the YAML entry)",
+    )
+    p.add_argument(
+        "--n-envs",
+        type=int,
+        default=None,
+        help="parallel envs (default: n_envs of the YAML entry)",
+    )
+    p.add_argument(
+        "--vec",
+        choices=("auto", "batched", "subproc", "dummy"),
+        default="auto",
+        help="vector env: the env's batched one when it has it (auto), SB3's "
+        "SubprocVecEnv or DummyVecEnv",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the model and the envs")
+    p.add_argument(
+        "--env-kwargs",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="env kwargs over the YAML's, e.g. actuation=independent model=full",
+    )
+    p.add_argument(
+        "--hyperparams",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="hyperparameters over the YAML's, e.g. learning_rate=1e-4",
+    )
+    p.add_argument(
+        "--conf-file",
+        default=None,
+        help="a hyperparameter YAML other than agents/hyperparams/{algo}.yml",
+    )
+    p.add_argument("--log-dir", default="runs", help="parent of the run directories")
+    p.add_argument(
+        "--run-name",
+        default=None,
+        help="run directory name (default {algo}_{actuation}[_{model}]_s{seed})",
+    )
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="RUN_DIR",
+        help="continue a run from its newest checkpoint up to --timesteps total",
+    )
+    p.add_argument("--eval-freq", type=int, default=10000, help="env steps between evaluations")
+    p.add_argument(
+        "--eval-episodes", type=int, default=5, help="episodes per evaluation (0: no EvalCallback)"
+    )
+    p.add_argument("--save-freq", type=int, default=10000, help="env steps between checkpoints")
+    p.add_argument(
+        "--threads", type=int, default=1, help="torch threads (the env workers use the other core)"
+    )
+    p.add_argument("--device", default="cpu", help="torch device")
+    p.add_argument(
+        "--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bar"
+    )
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity")
+    p.add_argument(
+        "--backend",
+        choices=("sb3", "rllib"),
+        default="sb3",
+        help="sb3, or Ray RLlib PPO (pip install morphgym[rllib])",
+    )
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        help="rllib: address of a running Ray cluster (ray start --head); "
+        "default: a local instance",
+    )
+    p.add_argument(
+        "--num-env-runners",
+        type=int,
+        default=1,
+        help="rllib: env-runner processes (across the cluster)",
+    )
+    return p
+
+
+def main(argv=None) -> int:
+    p = build_parser()
+    args = p.parse_args(argv)
+    for name in ("timesteps", "n_envs", "eval_freq", "save_freq", "threads", "num_env_runners"):
+        v = getattr(args, name)
+        if v is not None and v < (0 if name == "eval_freq" else 1):
+            p.error(f"--{name.replace('_', '-')} {v}: must be >= 1")
+    if args.eval_episodes < 0:
+        p.error(f"--eval-episodes {args.eval_episodes}: must be >= 0")
+    try:
+        if args.backend == "rllib":
+            from agents.rllib import train_rllib
+
+            train_rllib(args)
+        else:
+            train_sb3(args)
+    except ValueError as e:
+        p.error(str(e))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
