@@ -60,8 +60,9 @@ def test_dimensions(ac):
 
 
 def test_gull_morph_shape(ac):
-    """Positive gull: inner segment tip up (-z), outer segment back down (DESIGN.md 1): seen
-    along its hinge axis, each segment is turned by 30 deg from the flat wing."""
+    """Positive gull: inner segment tip up (-z), outer segment back down (docs/design.md
+    section 1): seen along its hinge axis, each segment is turned by 30 deg from the flat
+    wing."""
     P = ac.panel_points(REF)
     F = ac.panel_points({"gull_left": 0.0, "gull_right": 0.0})
     ps = ac.panels("paper")

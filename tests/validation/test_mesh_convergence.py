@@ -42,7 +42,7 @@ def test_converges(rows):
 def test_coarse_preset_accuracy(rows):
     """The RL preset (the TOML's per-planform [meshes.coarse], 148 panels): CL within 3% of
     the converged value and Cm within 3% as a centre-of-pressure shift dCm/CL of c_ref
-    (measured 2.55% and 2.38%). The 'paper' mesh: CL within 1% (measured 0.79%)."""
+    (measured 2.07% and 2.95%). The 'paper' mesh: CL within 1% (measured 0.55%)."""
     by = {r.mesh: r for r in rows}
     assert abs(by["coarse"].CL_err) < 3e-2
     assert abs(by["coarse"].xcp_err) < 3e-2
@@ -52,7 +52,7 @@ def test_coarse_preset_accuracy(rows):
 @pytest.mark.parametrize("gull_deg, alpha_deg", [(0.0, 0.0), (0.0, 2.0), (30.0, 2.0)])
 def test_coarse_preset_away_from_the_trim_point(gull_deg, alpha_deg):
     """The coarse preset was chosen at the trim point; elsewhere it stays within 3% in CL
-    and in the centre of pressure (measured 1.6-2.6% and 1.7-2.5%)."""
+    and in the centre of pressure (measured 1.6-2.2% and 1.4-2.5%)."""
     ac = morphgym.load_aircraft("gull_wing")
     g = math.radians(gull_deg)
     m = {"gull_left": g, "gull_right": g}
