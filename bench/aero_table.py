@@ -128,7 +128,7 @@ def main(argv=None):
     from morphgym.dynamics.control_step import TableStepper
     from morphgym.sim import Simulator
 
-    sim = Simulator(ac, integrator="rk4", dt=0.01, mesh=a.mesh)
+    sim = Simulator(ac, integrator="rk4", dt=0.01, mesh=a.mesh, fast_aero="exact")
     st = TableStepper(sim, tab, mesh=a.mesh)
     tr = trim(ac, 90.0, sim=sim)
     y0 = tr.state.vector()
@@ -213,7 +213,9 @@ def main(argv=None):
     env.reset(seed=0)
     env.action_space.seed(0)
     esim = env.unwrapped.sim
-    exact_fp = esim.fast
+    from morphgym.dynamics.fast import FastPath
+
+    exact_fp = FastPath(esim)  # the env's default is the table
     table_fp = TableFastPath(esim, tab, mesh=a.mesh)
 
     def run_env(m):
@@ -256,6 +258,12 @@ def main(argv=None):
         f"(moment) of the episode's peak; medians {out['median_err_force']:.1e} / "
         f"{out['median_err_moment']:.1e}"
     )
+    # the bench/env.py keys, for the compiled control step itself (no env
+    # Python): one aircraft, N = 64 batched, sim.step on the exact-basis path
+    out["steps_per_s"] = 1e6 / out["table_step_us"]
+    out["batched_steps_per_s"] = out["batched_64_steps_per_s"]
+    out["exact_steps_per_s"] = 1e6 / out["exact_path_step_us"]
+    out["basis_builds_per_step"] = out["env_table_basis_builds_per_step"]
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps(out, indent=1))

@@ -175,8 +175,10 @@ def test_table_fast_path_follows_the_exact_basis_path(ac, table):
     from morphgym.dynamics.control_step import TableFastPath
     from morphgym.sim import Simulator
 
-    sims = [Simulator(ac, integrator="rk4", dt=0.01, mesh="coarse") for _ in range(2)]
-    sims[1].fast = TableFastPath(sims[1], table, mesh="coarse")
+    sims = [Simulator(ac, integrator="rk4", dt=0.01, mesh="coarse", fast_aero=fa)
+            for fa in ("exact", "table")]  # fmt: skip
+    assert not isinstance(sims[0].fast, TableFastPath)
+    assert isinstance(sims[1].fast, TableFastPath)  # the default
     tr = trim(ac, 90.0, sim=sims[0])
     rng = np.random.default_rng(11)
     cmds = [dict(zip(ac.morph_names, tr.state.q + rng.uniform(-0.3, 0.3, 4), strict=True))
@@ -193,7 +195,7 @@ def test_table_fast_path_follows_the_exact_basis_path(ac, table):
     assert np.array_equal(out[1][:, 6:], out[0][:, 6:])  # same actuator path
     assert np.degrees(d[:, :3].max()) < 0.1, np.degrees(d[:, :3].max())  # measured 0.02
     assert d[:, 3:6].max() < 0.05, d[:, 3:6].max()  # m/s, measured 0.014
-    assert sims[1].fast.n_basis_builds == 0
+    assert sims[1].fast.n_basis_builds == 0 < sims[0].fast.n_basis_builds
     with pytest.raises(ValueError, match="mesh"):
         TableFastPath(Simulator(ac, integrator="rk4", dt=0.01, mesh="paper"), table)
 
