@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-dev
 OUT    ?= out
 
-.PHONY: demo test lint bench install clean
+.PHONY: demo experiment test lint bench install clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,22 @@ $(VENV)/.installed-bench: $(STAMP)
 
 install: $(STAMP)
 
+# the package demo, then the shipped antisymmetric PPO (when present) against the pid and
+# shaped controllers on 90 deg turns: table in $(OUT)/agents/table.txt, figures beside it
+DEMO_MODEL := agents/pretrained/ppo_antisymmetric.zip
 demo: $(STAMP)
 	$(PY) -m morphgym.demo --out $(OUT)
+	mkdir -p $(OUT)/agents
+	$(PY) eval.py $(if $(wildcard $(DEMO_MODEL)),--model $(DEMO_MODEL)) --controller pid \
+		--controller shaped --episodes 3 --env-kwargs actuation=antisymmetric \
+		heading_change_deg=90 --json $(OUT)/agents/eval.json --plots $(OUT)/agents \
+		> $(OUT)/agents/table.txt
+	cat $(OUT)/agents/table.txt
+
+# the controller-vs-learned comparison (scripts/experiment.py): trains the missing runs
+# (3 seeds per RL row), evaluates everything, writes agents/results/*.json and table.md
+experiment: $(STAMP)
+	$(PY) scripts/experiment.py --train
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -76,6 +76,9 @@ def resolve(args) -> tuple[dict, dict, dict]:
     env_kwargs = dict(hp.pop("env_kwargs", {}) or {})
     env_kwargs.update(parse_kv(args.env_kwargs, "--env-kwargs"))
     n_envs = int(hp.pop("n_envs", 1))
+    # not an SB3 argument: the ScaleAction wrapper's factor (rl-zoo: env_wrapper)
+    args.action_scale = hp.pop("action_scale", None)
+    hp.pop("env_wrapper", None)
     n_timesteps = int(float(hp.pop("n_timesteps", 100000)))
     norm = hp.pop("normalize", False)
     norm = _eval_kwargs_string(norm)
@@ -156,14 +159,18 @@ def train_sb3(args) -> str:
     import gymnasium as gym
 
     gym.make(args.env, **env_kwargs).close()  # bad env kwargs: a ValueError here, not in a worker
+    scale = args.action_scale
     venv = make_vec_env(
-        args.n_envs, env_kwargs, args.seed, args.vec, os.path.join(run, "monitor"), args.env
+        args.n_envs, env_kwargs, args.seed, args.vec, os.path.join(run, "monitor"), args.env, scale
     )
-    eval_kwargs = dict(env_kwargs)
-    eval_env = make_vec_env(1, eval_kwargs, args.seed + 10_000, "dummy", None, args.env)
+    eval_env = make_vec_env(1, env_kwargs, args.seed + 10_000, "dummy", None, args.env, scale)
     resumed = latest_checkpoint(run) if args.resume else None
     if args.resume and resumed is None:
         raise ValueError(f"--resume {args.resume!r}: no checkpoint or model.zip in it")
+    v = venv
+    while hasattr(v, "venv") and type(v).__name__ not in ("SubprocVecEnv", "DummyVecEnv"):
+        v = v.venv
+    args.vec_used = type(v).__name__
     if norm is not None:
         venv = normalize(venv, resumed[1] if resumed and resumed[1] else None, True, **norm)
         eval_env = normalize(eval_env, None, False, **norm)
@@ -189,7 +196,8 @@ def train_sb3(args) -> str:
         "hyperparams": hp,
         "normalize": norm,
         "n_envs": args.n_envs,
-        "vec": type(venv.venv if norm is not None else venv).__name__,
+        "action_scale": scale,
+        "vec": args.vec_used,
     }
     if not resumed:
         with open(os.path.join(run, "config.yml"), "w") as f:
@@ -234,16 +242,21 @@ def train_sb3(args) -> str:
                 verbose=args.verbose,
             )
         )
-    remaining = args.timesteps - (model.num_timesteps if resumed else 0)
+    steps0 = model.num_timesteps if resumed else 0
+    remaining = args.timesteps - steps0
     t0 = time.time()
     if remaining > 0:
-        model.learn(
-            remaining,
-            callback=CallbackList(cbs),
-            progress_bar=args.progress,
-            reset_num_timesteps=not resumed,
-            tb_log_name=args.algo,
-        )
+        try:
+            model.learn(
+                remaining,
+                callback=CallbackList(cbs),
+                progress_bar=args.progress,
+                reset_num_timesteps=not resumed,
+                tb_log_name=args.algo,
+            )
+        except KeyboardInterrupt:  # Ctrl-C or SIGINT: keep what was learned
+            print("interrupted: saving the model", flush=True)
+    remaining = model.num_timesteps - steps0
     wall = time.time() - t0
     model.save(os.path.join(run, "model.zip"))
     if norm is not None:

@@ -15,7 +15,12 @@ Definitions (the eval table and the experiment use these):
   wrong way; NaN on a task without a turn;
 - peak |M4| and peak aero roll moment: max over the episode of the body-x
   components of the morphing moment M4 and the aerodynamic moment, N m (NaN when
-  the env runs with ``step_diagnostics=False``).
+  the env runs with ``step_diagnostics=False``);
+- how the morphing is shaped, from ``info["commands"]`` (gull_left, gull_right,
+  ruddervon_left, ruddervon_right, throttle): the peak rate of the antisymmetric
+  gull command (gull_left - gull_right) / 2, deg/s; the mean |change| of the
+  symmetric gull and ruddervon commands from their first values, deg; the mean
+  |change| of the throttle.
 """
 
 from __future__ import annotations
@@ -69,6 +74,10 @@ class EpisodeTracker:
         self.success = None
         self.termination = None
         self.t_end = 0.0
+        self.cmd0 = None
+        self.cmd_prev = None
+        self.anti_rate = 0.0
+        self.use = np.zeros(3)
         self.series: dict[str, list] = {k: [] for k in SERIES} if record else {}
 
     def add(self, info: dict, reward: float | None = None) -> None:
@@ -100,6 +109,18 @@ class EpisodeTracker:
             ma = abs(float(np.asarray(info["M_aero_b"])[0]))
             self.peak_m4 = m4 if math.isnan(self.peak_m4) else max(self.peak_m4, m4)
             self.peak_aero = ma if math.isnan(self.peak_aero) else max(self.peak_aero, ma)
+        if "commands" in info:
+            c = np.asarray(info["commands"], float)
+            sym = np.array([0.5 * (c[0] + c[1]), 0.5 * (c[2] + c[3]), c[4]])
+            if self.cmd0 is None:
+                self.cmd0 = sym
+            elif self.cmd_prev is not None:
+                dt = max(t - self.t_prev, 1e-9)
+                rate = abs(0.5 * ((c[0] - c[1]) - (self.cmd_prev[0] - self.cmd_prev[1]))) / dt
+                self.anti_rate = max(self.anti_rate, rate)
+            self.use += np.abs(sym - self.cmd0)
+            self.cmd_prev = c
+            self.t_prev = t
         for k, v in info.get("reward_terms", {}).items():
             self.terms[k] = self.terms.get(k, 0.0) + float(v)
         if reward is not None:
@@ -140,6 +161,10 @@ class EpisodeTracker:
             "termination": self.termination,
             "termination_counts": {self.termination: 1} if self.termination else {},
             "reward_terms": dict(self.terms),
+            "anti_cmd_rate_peak_deg_s": deg(self.anti_rate),
+            "sym_gull_use_deg": deg(self.use[0] / max(self.n, 1)),
+            "ruddervon_use_deg": deg(self.use[1] / max(self.n, 1)),
+            "throttle_use": float(self.use[2] / max(self.n, 1)),
         }
 
 
@@ -176,5 +201,9 @@ def aggregate(episodes: list[dict]) -> dict:
         "peak_M4_roll_Nm": mean("peak_M4_roll_Nm"),
         "peak_aero_roll_Nm": mean("peak_aero_roll_Nm"),
         "return": mean("return"),
+        "anti_cmd_rate_peak_deg_s": mean("anti_cmd_rate_peak_deg_s"),
+        "sym_gull_use_deg": mean("sym_gull_use_deg"),
+        "ruddervon_use_deg": mean("ruddervon_use_deg"),
+        "throttle_use": mean("throttle_use"),
         "terminations": reasons,
     }

@@ -38,7 +38,11 @@ def sidecars(model_path: str) -> tuple[str | None, dict]:
 
                 with open(cfg) as f:
                     c = yaml.safe_load(f)
-                meta = {"algo": c["algo"], "env_kwargs": c.get("env_kwargs", {})}
+                meta = {
+                    "algo": c["algo"],
+                    "env_kwargs": c.get("env_kwargs", {}),
+                    "action_scale": c.get("action_scale"),
+                }
                 break
     vn = None
     base = os.path.basename(stem)
@@ -88,4 +92,86 @@ class SB3Policy:
         if self.vn is not None:
             o = self.vn.normalize_obs(o[None])[0]
         a, _ = self.model.predict(o, deterministic=self.deterministic)
-        return np.asarray(a, np.float32)
+        a = np.clip(np.asarray(a, np.float64), -1.0, 1.0)
+        scale = self.meta.get("action_scale")
+        if scale is not None:  # the policy acts through agents.sb3.ScaleAction
+            a = a * np.asarray(scale, np.float64)
+        return a.astype(np.float32)
+
+
+def export(run: str, dest_stem: str, which: str = "best") -> dict:
+    """Copy a train.py run's model into the shipped form: ``dest_stem``.zip,
+    ``dest_stem``_vecnormalize.pkl and ``dest_stem``.json (algorithm, env kwargs,
+    action scale, training steps and wall-clock time, source run)."""
+    import shutil
+
+    import yaml
+
+    with open(os.path.join(run, "config.yml")) as f:
+        cfg = yaml.safe_load(f)
+    from train import latest_checkpoint
+
+    steps = None
+    if which == "best" and os.path.exists(os.path.join(run, "best_model", "best_model.zip")):
+        src = os.path.join(run, "best_model", "best_model.zip")
+        vn = os.path.join(run, "best_model", "vecnormalize.pkl")
+        source = "best"
+    elif os.path.exists(os.path.join(run, "model.zip")):
+        src, vn = os.path.join(run, "model.zip"), os.path.join(run, "vecnormalize.pkl")
+        source = "final"
+    else:  # a run stopped before its end: its newest checkpoint
+        ck = latest_checkpoint(os.path.join(run))
+        if ck is None:
+            raise ValueError(f"{run}: no model, best model or checkpoint")
+        src, vn, steps = ck
+        source = f"checkpoint at {steps} steps"
+    timing = []
+    if os.path.exists(os.path.join(run, "timing.yml")):
+        with open(os.path.join(run, "timing.yml")) as f:
+            timing = yaml.safe_load(f) or []
+    # wall clock and steps from the Monitor files when the run did not finish
+    mon_t, mon_steps = 0.0, 0
+    mdir = os.path.join(run, "monitor")
+    if os.path.isdir(mdir):
+        for fn in os.listdir(mdir):
+            rows = open(os.path.join(mdir, fn)).read().splitlines()[2:]
+            if rows:
+                mon_t = max(mon_t, float(rows[-1].split(",")[2]))
+                mon_steps += sum(int(r.split(",")[1]) for r in rows)
+    best_at = None
+    ev = os.path.join(run, "eval", "evaluations.npz")
+    if os.path.exists(ev):
+        d = np.load(ev)
+        k = int(np.argmax(d["results"].mean(axis=1)))
+        best_at = int(d["timesteps"][k])
+    meta = {
+        "algo": cfg["algo"],
+        "env_id": cfg["env_id"],
+        "env_kwargs": cfg["env_kwargs"],
+        "action_scale": cfg.get("action_scale"),
+        "hyperparams": cfg["hyperparams"],
+        "source": source,
+        "best_model_at_steps": best_at if source == "best" else steps,
+        "trained_steps": int(timing[-1]["total_steps"]) if timing else mon_steps,
+        "train_wall_s": float(sum(t["wall_s"] for t in timing)) if timing else mon_t,
+        "n_envs": cfg["n_envs"],
+        "vec": cfg.get("vec"),
+    }
+    os.makedirs(os.path.dirname(os.path.abspath(dest_stem)), exist_ok=True)
+    shutil.copyfile(src, dest_stem + ".zip")
+    if os.path.exists(vn):
+        shutil.copyfile(vn, dest_stem + "_vecnormalize.pkl")
+    with open(dest_stem + ".json", "w") as f:
+        json.dump(meta, f, indent=1)
+    return meta
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Export a train.py run to agents/pretrained form.")
+    ap.add_argument("run", help="train.py run directory")
+    ap.add_argument("dest", help="destination without extension, e.g. agents/pretrained/ppo_x")
+    ap.add_argument("--which", choices=("best", "final"), default="best")
+    a = ap.parse_args()
+    print(json.dumps(export(a.run, a.dest, a.which), indent=1))

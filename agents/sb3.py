@@ -22,14 +22,39 @@ ENV_ID = "MorphingGullWing-v0"
 MONITOR_KEYS = ("is_success",)
 
 
+class ScaleAction(gym.ActionWrapper):
+    """The agent's action times ``scale`` (per channel or one number) before the env.
+
+    A unit env action is a 57 deg gull or a 23 deg ruddervon command; the aircraft
+    flies on a few degrees (the pid controller's largest antisymmetric gull is
+    12 deg). Scaling the learner's [-1, 1] down keeps its exploration noise from
+    folding the wings into the stops, so that early episodes survive long enough
+    to learn from. The policy then acts in the scaled space: evaluation applies
+    the same factor (agents.policies reads it from the run's config).
+    """
+
+    def __init__(self, env, scale=0.25):
+        super().__init__(env)
+        s = np.broadcast_to(np.asarray(scale, np.float64), env.action_space.shape).copy()
+        if not np.all(np.isfinite(s)) or np.any(s <= 0) or np.any(s > 1):
+            raise ValueError(f"action_scale={scale!r}: must be in (0, 1] per channel")
+        self.scale = s
+        self.action_space = gym.spaces.Box(-1.0, 1.0, env.action_space.shape, np.float32)
+
+    def action(self, action):
+        return (np.clip(np.asarray(action, np.float64), -1, 1) * self.scale).astype(np.float32)
+
+
 def make_env(
     env_kwargs: dict | None = None,
     seed: int | None = None,
     rank: int = 0,
     monitor_dir: str | None = None,
     env_id: str = ENV_ID,
+    action_scale=None,
 ):
-    """A thunk building one Monitor-wrapped env (the SubprocVecEnv/DummyVecEnv form).
+    """A thunk building one Monitor-wrapped env (the SubprocVecEnv/DummyVecEnv form),
+    its actions scaled by :class:`ScaleAction` when ``action_scale`` is given.
 
     Seeds: env ``rank`` is reset once with ``seed + rank`` and draws its later
     episodes from its own generator, as gymnasium's vector envs seed theirs.
@@ -40,6 +65,8 @@ def make_env(
 
     def _init():
         env = gym.make(env_id, **kw)
+        if action_scale is not None:
+            env = ScaleAction(env, action_scale)
         path = None if monitor_dir is None else os.path.join(monitor_dir, str(rank))
         env = Monitor(env, path, info_keywords=MONITOR_KEYS)
         if seed is not None:
@@ -75,8 +102,10 @@ def make_vec_env(
     vec: str = "auto",
     monitor_dir: str | None = None,
     env_id: str = ENV_ID,
+    action_scale=None,
 ):
-    """An SB3 VecEnv of ``n_envs`` envs, each episode monitored.
+    """An SB3 VecEnv of ``n_envs`` envs, each episode monitored, the actions scaled
+    by ``action_scale`` (see :class:`ScaleAction`) when given.
 
     ``vec``: "batched" (the env's own compiled vector env, through its SB3
     adapter), "subproc" (SubprocVecEnv, one process per env), "dummy" (all in
@@ -105,14 +134,37 @@ def make_vec_env(
         if seed is not None:
             sb3.seed(seed)
         path = None if monitor_dir is None else os.path.join(monitor_dir, "vec")
-        return VecMonitor(sb3, path, info_keywords=MONITOR_KEYS)
-    fns = [make_env(env_kwargs, seed, i, monitor_dir, env_id) for i in range(n_envs)]
+        out = VecMonitor(sb3, path, info_keywords=MONITOR_KEYS)
+        return out if action_scale is None else _scaled_vec(out, action_scale)
+    fns = [make_env(env_kwargs, seed, i, monitor_dir, env_id, action_scale) for i in range(n_envs)]
     if vec == "subproc":
         from morphgym.warmup import ensure_compiled
 
         ensure_compiled()  # compile once here, not once per worker
         return SubprocVecEnv(fns, start_method="forkserver")
     return DummyVecEnv(fns)
+
+
+def _scaled_vec(venv, scale):
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class ScaleVecAction(VecEnvWrapper):
+        def __init__(self, v):
+            space = v.action_space
+            super().__init__(v, action_space=gym.spaces.Box(-1.0, 1.0, space.shape, np.float32))
+            self.scale = np.broadcast_to(np.asarray(scale, np.float64), space.shape).copy()
+
+        def step_async(self, actions):
+            a = np.clip(np.asarray(actions, np.float64), -1, 1) * self.scale
+            self.venv.step_async(a.astype(np.float32))
+
+        def step_wait(self):
+            return self.venv.step_wait()
+
+        def reset(self):
+            return self.venv.reset()
+
+    return ScaleVecAction(venv)
 
 
 def normalize(venv, path: str | None = None, training: bool = True, **kwargs):

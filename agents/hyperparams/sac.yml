@@ -2,9 +2,9 @@
 #   python train.py --algo sac
 #   python -m rl_zoo3.train --algo sac --env MorphingGullWing-v0 --gym-packages morphgym \
 #       --conf-file agents/hyperparams/sac.yml
-# SAC on CPU is bound by its gradient steps when the env is fast; while the env
-# costs milliseconds per step (moving wings) one update per step on a small
-# network is cheap beside it, and SAC's sample efficiency is what counts.
+# SAC on CPU is bound by its gradient steps: on the shared 2 cores one update per
+# step ran at 6 env steps/s; one update per 4 env steps (train_freq 8,
+# gradient_steps 2) on a small network keeps it closer to the env's speed.
 MorphingGullWing-v0:
   n_envs: 1
   n_timesteps: !!float 1e5
@@ -13,13 +13,19 @@ MorphingGullWing-v0:
   learning_rate: !!float 3e-4
   buffer_size: 200000
   learning_starts: 1000
-  batch_size: 256
+  batch_size: 128
   tau: 0.005
   gamma: 0.99
-  train_freq: 1
-  gradient_steps: 1
+  train_freq: 8
+  gradient_steps: 2
   ent_coef: 'auto'
-  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-2.0)"
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.0)"
+  # the learner's [-1, 1] times 0.25 (agents.sb3.ScaleAction): +-14 deg gulls,
+  # +-5.7 deg ruddervons; rl_zoo3 applies the same wrapper through env_wrapper
+  action_scale: 0.25
+  env_wrapper:
+    - agents.sb3.ScaleAction:
+        scale: 0.25
   env_kwargs:
     actuation: antisymmetric
     step_diagnostics: false

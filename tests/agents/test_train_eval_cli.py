@@ -1,5 +1,6 @@
 """train.py and eval.py as a user runs them: subprocesses in a temporary directory."""
 
+import importlib.util
 import json
 import os
 
@@ -63,7 +64,7 @@ def test_ppo_smoke_and_resume(runner, tmp_path):
         cfg["env_kwargs"]["task"] == "hold" and cfg["env_kwargs"]["actuation"] == "antisymmetric"
     )
     assert cfg["hyperparams"]["n_steps"] == 64
-    assert cfg["vec"] in ("SubprocVecEnv", "VecMonitor")
+    assert cfg["vec"] == "SubprocVecEnv"
     # resume: continues from the newest checkpoint up to the new total
     p = runner(["train.py", "--resume", str(run), "--timesteps", "256", "--no-progress"])
     assert p.returncode == 0, p.stderr[-3000:]
@@ -197,3 +198,50 @@ def test_eval_shipped_policy(runner, tmp_path):
     r = json.loads(out.read_text())
     assert r["env_kwargs"]["actuation"] == "antisymmetric"
     assert r["n_episodes"] == 1 and len(r["episodes"]) == 1
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="ray is installed")
+def test_rllib_backend_without_ray_is_a_one_line_error(runner):
+    p = runner(["train.py", "--backend", "rllib", "--timesteps", "10"])
+    assert p.returncode == 2 and "pip install morphgym[rllib]" in p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_rl_zoo3_reads_the_hyperparameters(runner, tmp_path):
+    pytest.importorskip("rl_zoo3")
+    zoo_kwargs = [
+        f"{k}:{v!r}" if not v[0].isdigit() else f"{k}:{v}"
+        for k, v in (s.split("=") for s in SHORT)
+    ]
+    p = runner(
+        [
+            "-m",
+            "rl_zoo3.train",
+            "--algo",
+            "ppo",
+            "--env",
+            "MorphingGullWing-v0",
+            "--gym-packages",
+            "morphgym",
+            "--conf-file",
+            "agents/hyperparams/ppo.yml",
+            "-n",
+            "128",
+            "--eval-freq",
+            "-1",
+            "-f",
+            str(tmp_path),
+            "-params",
+            "n_steps:64",
+            "batch_size:64",
+            "n_envs:1",
+            "--env-kwargs",
+            *zoo_kwargs,
+        ]
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    runs = list((tmp_path / "ppo").glob("MorphingGullWing-v0_*"))
+    assert runs and (runs[0] / "MorphingGullWing-v0.zip").exists()
+    cfg = (runs[0] / "MorphingGullWing-v0" / "config.yml").read_text()
+    # the YAML's entries reached the run (rl_zoo3's --env-kwargs replaces its env_kwargs)
+    assert "log_std_init=-1.0" in cfg and "task: hold" in cfg
