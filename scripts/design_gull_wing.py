@@ -2,12 +2,21 @@
 
 The fixed airframe's inertia is solved for so that the whole aircraft has the
 Table 1 inertia (Ixx 10, Iyy 17, Izz 11, Ixz -1.8 kg m^2) about its CM in the
-reference configuration (symmetric gull 30 deg). Geometry parameters below
-were tuned (wing incidence, tail incidence, airframe CM) so that the aircraft
-is statically stable and trims near a 30 deg gull at 90 m/s with the body at
-zero pitch; ``python scripts/design_gull_wing.py --report`` prints the checks.
+reference configuration (symmetric gull 30 deg). Everything the paper leaves
+open is a field of :class:`Design` (wing position, sweep, camber, incidence,
+tail and fin, moving masses, airframe CM); ``ADOPTED`` is the design written.
+An incidence given as None is solved for (the ruddervons' for Cm = 0 at the
+reference shape, alpha 0, 90 m/s; the wing's for the weight's CL there).
 
-Run from the repository root: ``python scripts/design_gull_wing.py``.
+Run from the repository root:
+
+- ``python scripts/design_gull_wing.py``: write the TOML (``--report``: print
+  stability checks);
+- ``--evaluate``: the issue's figures of merit and targets for ``ADOPTED``
+  (static derivatives, the paper's asymmetric and antisymmetric manoeuvres on
+  the compiled RK4 path);
+- ``--sensitivity out.json``: the same for one change at a time
+  (``SENSITIVITY``, the README's table), on temporary files.
 """
 
 from __future__ import annotations
@@ -508,8 +517,8 @@ def report() -> None:
     print("CL needed at 90 m/s:", W / (0.5 * 1.225 * 90**2 * ac.reference.S))
 
 
-# one-at-a-time changes from the adopted design (incidences re-solved for each: every row
-# trims at the reference shape); the README's sensitivity table
+# one-at-a-time changes from the adopted design (the ruddervon incidence re-solved for each:
+# every row has Cm = 0 at the reference shape); the README's sensitivity table
 SENSITIVITY = (
     ("adopted", {}),
     ("CM 0.10 m lower", {"z_cm_airframe": ADOPTED.z_cm_airframe + 0.10}),
@@ -537,11 +546,11 @@ def sensitivity(out_json: Path | None = None, mesh="paper") -> list:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for label, change in SENSITIVITY:
-            d = replace(ADOPTED, tail_incidence_deg=None, wing_incidence_deg=None, **change)
+            d = replace(ADOPTED, tail_incidence_deg=None, **change)
             if label == "previous vehicle":
                 d = Design()
-            elif "incidence" in label:
-                d = replace(d, tail_span=0.47, z_cm_airframe=0.25)
+            elif "incidence" in label:  # the wing incidence solved too
+                d = replace(d, wing_incidence_deg=None, tail_span=0.47, z_cm_airframe=0.25)
             try:
                 r = evaluate(d, Path(tmp) / "v.toml", mesh)
             except ValueError as e:  # no trim, or an airframe inertia no mass can have
