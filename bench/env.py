@@ -2,11 +2,13 @@
 
     python bench/env.py [--steps N] [--json FILE] [--cold WORKERS]
 
-Default settings, one process. Reports steps/s, the share of the step spent in
-the aerodynamics (lattice basis builds and lattice solves), in the rest of
-``Simulator.step`` (equations of motion, integration and the simulator's own
-Python), in the per-step diagnostics (M1-M4, loads: one more right-hand side),
-and the rest (the env's and gymnasium's wrappers' Python), with gymnasium's
+Default settings, one process. Reports steps/s and the share of the step spent in
+``Simulator.step`` (the physics call: aerodynamics, equations of motion and
+integration; with the default tabulated aero these run in one compiled kernel
+and are not separable by timing calls, so lattice work, basis builds and exact
+solves, is reported wherever it happens), in the per-step diagnostics (M1-M4,
+loads: one more right-hand side), and in the Python outside both (the env's and
+gymnasium's wrappers'), with gymnasium's
 Pendulum-v1 timed in the same run as a yardstick. The same is repeated with
 ``step_diagnostics=False``. The env's own Python is then measured exactly with
 the physics call stubbed out (``env_python_us_per_step``).
@@ -106,8 +108,11 @@ def run_env(steps: int, seed: int, **kw) -> dict:
     sim_s = t_step.total
     diag_s = t_diag.total
     python_s = step_wall - sim_s - diag_s
-    # aero time is spent inside sim.step or inside the diagnostics: the shares below add
-    # up to 1 (aero; the rest of sim.step; the rest of the diagnostics; Python outside both)
+    # the shares add up to 1: sim.step (the physics call; with the default tabulated aero
+    # the load basis is interpolated inside its compiled kernel, so aero and EOM are not
+    # separable there), the per-step diagnostics, and the Python outside both (the env's
+    # and gym.make's wrappers'). Lattice work (basis builds, exact solves) is timed
+    # wherever it happens.
     out = {
         "steps": steps,
         "episodes_reset": resets,
@@ -116,10 +121,12 @@ def run_env(steps: int, seed: int, **kw) -> dict:
         "steps_per_cpu_s": steps / cpu,
         "us_per_step": 1e6 * step_wall / steps,
         "reset_ms": 1e3 * reset_s,
-        "share_aero": aero / step_wall,
-        "share_eom_and_sim": (sim_s - aero_in_step[0]) / step_wall,
-        "share_diagnostics": (diag_s - (aero - aero_in_step[0])) / step_wall,
-        "share_env_python": python_s / step_wall,
+        "fast_aero": "table" if getattr(sim.fast, "table", None) is not None else "exact",
+        "share_sim_step": sim_s / step_wall,
+        "share_lattice_in_sim_step": aero_in_step[0] / step_wall,
+        "share_lattice_in_diagnostics": (aero - aero_in_step[0]) / step_wall,
+        "share_diagnostics": diag_s / step_wall,
+        "share_python_outside": python_s / step_wall,
         "env_python_us_per_step": 1e6 * python_s / steps,
         "sim_step_us": 1e6 * sim_s / steps,
         "diagnostics_us": 1e6 * diag_s / steps,
@@ -204,27 +211,34 @@ print(time.perf_counter() - t0)
 """
 
 
+def _run(code, env):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    if r.returncode:
+        raise RuntimeError(f"cold-start run failed:\n{r.stderr[-3000:]}")
+    return r
+
+
 def cold_start(workers: int) -> dict:
     """First gym.make + reset + step in a new process on an empty numba cache (cold), then
     again (warm); then ``workers`` SubprocVecEnv workers started together on another empty
     cache, counting the compile notices (the file lock makes it one)."""
     import os
-    import subprocess
-    import sys
     import tempfile
 
     out = {}
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, NUMBA_CACHE_DIR=d)
         for label in ("cold_s", "warm_s"):
-            r = subprocess.run([sys.executable, "-c", _START], env=env, capture_output=True,
-                               text=True, check=True)  # fmt: skip
+            r = _run(_START, env)
             out[label] = float(r.stdout.split()[-1])
             out[label.replace("_s", "_notice")] = "compiling" in r.stderr
+            print(label, out[label], flush=True)
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, NUMBA_CACHE_DIR=d)
-        r = subprocess.run([sys.executable, "-c", _WORKERS.format(n=workers)], env=env,
-                           capture_output=True, text=True, check=True)  # fmt: skip
+        r = _run(_WORKERS.format(n=workers), env)
         out[f"cold_{workers}_workers_s"] = float(r.stdout.split()[-1])
         out[f"cold_{workers}_workers_notices"] = r.stderr.count("morphgym: compiling")
     return out
@@ -263,12 +277,12 @@ def main(argv=None):
     for k in ("default", "no_diagnostics"):
         r = res[k]
         print(
-            f"{k:15s} {r['steps_per_s']:8.0f} steps/s ({r['steps_per_cpu_s']:.0f} per CPU s)  "
-            f"{r['us_per_step']:8.0f} us/step  "
-            f"aero {100 * r['share_aero']:4.1f}%  EOM+sim {100 * r['share_eom_and_sim']:4.1f}%  "
-            f"diagnostics {100 * r['share_diagnostics']:4.1f}%  "
-            f"env Python {r['env_python_us_per_step']:5.1f} us "
-            f"({100 * r['share_env_python']:4.1f}%)  bases/step {r['basis_builds_per_step']:.2f}"
+            f"{k:15s} {r['steps_per_s']:6.0f} steps/s ({r['steps_per_cpu_s']:.0f} per CPU s) "
+            f"{r['us_per_step']:7.0f} us/step; sim.step {100 * r['share_sim_step']:4.1f}% "
+            f"(lattice {100 * r['share_lattice_in_sim_step']:4.1f}%, aero {r['fast_aero']}), "
+            f"diagnostics {100 * r['share_diagnostics']:4.1f}% "
+            f"(lattice {100 * r['share_lattice_in_diagnostics']:4.1f}%), Python outside "
+            f"{100 * r['share_python_outside']:4.1f}%; bases/step {r['basis_builds_per_step']:.2f}"
         )
     po = res["python_overhead"]
     print(

@@ -178,8 +178,9 @@ class MorphingGullWingEnv(gym.Env):
     the episode's reference airspeed and go through the actuators
     (w = ``actuator_omega``, zeta of the aircraft file); positions are never
     set directly. Actions outside [-1, 1] are clipped to it; the resulting
-    commands are then clipped to the hinge limits (gulls +-45 deg, ruddervons
-    +-25 deg) and the throttle to [0, 1]. NaN or inf raises ValueError naming
+    commands are then clipped to the hinge limits of the aircraft file (the
+    bundled vehicle: gulls -35 to +45 deg, ruddervons +-25 deg) and the throttle
+    to [0, 1]. NaN or inf raises ValueError naming
     the channel.
 
     ``actuation="independent"`` (default):
@@ -860,10 +861,20 @@ class MorphingGullWingEnv(gym.Env):
         return K.CODES[code], detail
 
     def _diagnostics(self, y, q_cmd, thr) -> dict:
+        """M1-M4, F1-F4 and the loads at state y, from the aero model the step itself used."""
         fast = self.sim.fast
-        if fast is not None:
-            return fast.diagnostics(y, q_cmd, thr)
-        return self.sim.eom.evaluate(0.0, y, q_cmd, thr, diagnostics=True)[1]
+        if fast is None:
+            return self.sim.eom.evaluate(0.0, y, q_cmd, thr, diagnostics=True)[1]
+        if getattr(fast, "table", None) is not None:
+            # tabulated aero: the table's basis at y's own shape (FastPath.diagnostics would
+            # solve the lattice for a moving shape, which costs more than the step)
+            from morphgym.dynamics.fast import _diag_dicts, diagnostics_many
+
+            aero = fast._build(y[13 : 13 + self.n].copy())
+            out = diagnostics_many(y[None, :], np.ascontiguousarray(q_cmd), thr, fast.act,
+                                   fast.thrust, fast.mass, aero, fast.env, fast.cache)  # fmt: skip
+            return _diag_dicts(*out)[0]
+        return fast.diagnostics(y, q_cmd, thr)
 
     def _record(self, y, q_cmd, thr, wind, t):
         k = self._k

@@ -107,14 +107,16 @@ def test_commands_follow_the_documented_scaling():
     a = np.array([0.1, -0.2, 0.3, -0.4, 0.5], np.float32)
     *_, info = env.step(a)
     q0, thr0 = u._q_trim, u._thr_trim
+    assert np.any(q0 != 0)
     names = u.ac.morph_names
     cmd = info["commands"]
     a64 = a.astype(float)
-    assert cmd[names.index("gull_left")] == pytest.approx(q0[0] + 1.0 * a64[0])
-    assert cmd[names.index("gull_right")] == pytest.approx(q0[1] + 1.0 * a64[1])
-    assert cmd[names.index("ruddervon_left")] == pytest.approx(q0[2] + 0.4 * a64[2])
-    assert cmd[names.index("ruddervon_right")] == pytest.approx(q0[3] + 0.4 * a64[3])
-    assert cmd[-1] == pytest.approx(thr0 + a64[4])
+    scale = {"gull_left": 1.0, "gull_right": 1.0, "ruddervon_left": 0.4, "ruddervon_right": 0.4}
+    for j, name in enumerate(scale):
+        i = names.index(name)
+        want = np.clip(q0[i] + scale[name] * a64[j], u.q_lo[i], u.q_hi[i])
+        assert cmd[i] == pytest.approx(want, abs=1e-12), name
+    assert cmd[-1] == pytest.approx(np.clip(thr0 + a64[4], 0.0, 1.0), abs=1e-12)
 
 
 def test_antisymmetric_positive_is_the_right_turn_sense():
@@ -124,11 +126,15 @@ def test_antisymmetric_positive_is_the_right_turn_sense():
     env.reset(seed=0)
     u = env.unwrapped
     names = u.ac.morph_names
-    *_, info = env.step(np.array([0.2, 0.0, 0.0, 0.0], np.float32))
-    gl = info["commands"][names.index("gull_left")]
-    gr = info["commands"][names.index("gull_right")]
-    g0 = u._q_trim[names.index("gull_left")]
-    assert gr == pytest.approx(g0 - 0.2) and gl == pytest.approx(g0 + 0.2)
+    a = float(np.float32(0.05))
+    *_, info = env.step(np.array([a, 0.0, 0.0, 0.0], np.float32))
+    iL, iR = names.index("gull_left"), names.index("gull_right")
+    gl, gr = info["commands"][iL], info["commands"][iR]
+    g0 = u._q_trim[iL]
+    # the commands stay clipped to the hinge limits (vehicle data, not pinned here)
+    assert gr == pytest.approx(np.clip(g0 - a, u.q_lo[iR], u.q_hi[iR]), abs=1e-12)
+    assert gl == pytest.approx(np.clip(g0 + a, u.q_lo[iL], u.q_hi[iL]), abs=1e-12)
+    assert gr < g0 and gl >= g0
 
 
 def test_reward_terms_sum_to_reward_exactly():
@@ -314,3 +320,22 @@ def test_adaptive_integrator_and_substeps_run_the_same_task():
         assert info["roll"] == pytest.approx(ref["roll"], abs=math.radians(0.2)), key
         assert info["airspeed"] == pytest.approx(ref["airspeed"], abs=0.05), key
     assert abs(ref["roll"]) > math.radians(0.5)  # the manoeuvre did roll the aircraft
+
+
+def test_step_loads_agree_with_the_exact_lattice():
+    """info's M4 and aero loads come from the step's own aero model; against the exact
+    lattice at the same states they agree to 1% of each vector's size."""
+    env = make()
+    env.reset(seed=0)
+    u = env.unwrapped
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        *_, te, tr, info = env.step(rng.uniform(-0.5, 0.5, 5).astype(np.float32))
+        y = u._state.vector()
+        cmd = info["commands"]
+        exact = u.sim.eom.evaluate(0.0, y, cmd[:-1], cmd[-1], diagnostics=True)[1]
+        for k in ("M4", "F_aero_b", "M_aero_b"):
+            scale = max(np.abs(exact[k]).max(), 1e-6)
+            assert np.abs(info[k] - exact[k]).max() <= 0.01 * scale, k
+        if te or tr:
+            break
