@@ -508,7 +508,7 @@ class Simulator:
 
     def _stop_reason(self, t, y) -> str | None:
         L = self.layout
-        if not np.all(np.isfinite(y)):
+        if not np.all(np.abs(y) < 1e100):  # as the compiled path's check (fast._finite)
             return "diverged: non-finite state"
         env = self.envelope
         w = float(np.linalg.norm(y[L.w]))
@@ -803,7 +803,8 @@ class Simulator:
                 break
             reason = self._stop_reason(t, y) if code == 0 else None
             if code == 4 or reason:
-                status = stop_status(t, y)
+                diverged = reason is not None and reason.startswith("diverged")
+                status = reason if diverged else stop_status(t, y)
                 break
             k += 1
         return _fixed_step_result(ts, ys, n_steps, status, t, y)

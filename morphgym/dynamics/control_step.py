@@ -109,11 +109,13 @@ class TableStepper:
         ny = 14 + 2 * self.n
         self.bufs = step_buffers(self.n, fp.mass[4].shape[0], ny, K)
 
-    def step(self, y, qc, thr, n_sub):
-        """Advance y (ny,) in place by n_sub RK4 steps; returns (code, steps done)."""
+    def step(self, y, qc, thr, n_sub, h=None):
+        """Advance y (ny,) in place by n_sub RK4 steps of h (default: the Simulator's
+        dt); returns (code, steps done)."""
         fp = self.fp
+        h = self.h if h is None else float(h)
         return table_steps(
-            y, qc, float(thr), self.h, int(n_sub), fp.act, fp.thrust, fp.mass, self.tab,
+            y, qc, float(thr), h, int(n_sub), fp.act, fp.thrust, fp.mass, self.tab,
             self.rho, self.aero, fp.env, fp.cache, fp.envl, self.bufs,
         )  # fmt: skip
 
@@ -213,10 +215,9 @@ class TableFastPath(FastPath):
 
     def advance(self, y, qc, thr, h, n_steps):
         """As :meth:`FastPath.advance`: (y, steps done, code 0 / 3 / 4)."""
-        if h != self.stepper.h:
-            raise ValueError(f"h={h!r}: the table stepper runs at the Simulator's dt")
         y = np.array(y, dtype=float)
-        code, done = self.stepper.step(y, np.asarray(qc, dtype=float), thr, n_steps)
+        # h differs from dt when a run's output interval is not a multiple of dt
+        code, done = self.stepper.step(y, np.asarray(qc, dtype=float), thr, n_steps, h)
         return y, done, code
 
 

@@ -251,7 +251,7 @@ def test_low_speed_glide_without_thrust_ends_with_reason(ac, aero_sim):
 
 def _diverging_run(ac, fast):
     env = Envelope(
-        alpha_max_deg=1e9, beta_max_deg=1e9, airspeed_min=0.0, airspeed_max=1e300, omega_max=INF
+        alpha_max_deg=1e9, beta_max_deg=1e9, airspeed_min=0.0, airspeed_max=INF, omega_max=INF
     )
     sim = Simulator(ac, mesh="coarse", integrator="rk4", dt=0.1, envelope=env, fast=fast)
     st = State.flight(ac, 90.0, alpha_deg=2.0)

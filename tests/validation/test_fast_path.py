@@ -155,10 +155,10 @@ def test_fast_path_equals_exact_rk4_without_aero(model):
 @pytest.mark.parametrize("frac", [0.5, 0.7])
 def test_fast_path_checks_the_envelope_after_every_step(frac):
     """Antisymmetric ruddervons yaw the aircraft past the 20 deg sideslip limit in the
-    middle of a 0.1 s output interval: the compiled path must stop at the same RK4 step
-    as the exact RK4 path (which checks after every step) and record that state last.
-    Measured: both stop at t = 1.59 s (frac 0.5) and 0.57 s (0.7), beta -20.00 / -20.03
-    deg and -20.88 / -20.88 deg."""
+    middle of a 0.07 s output interval (not a multiple of dt, so that a stop cannot fall
+    on an output time): the compiled path must stop at the same RK4 step as the exact
+    RK4 path (which checks after every step) and record that state last."""
+    DT_OUT = 0.07
     ac = morphgym.load_aircraft("gull_wing")
     hs = {}
     for fast in (True, False):
@@ -166,13 +166,13 @@ def test_fast_path_checks_the_envelope_after_every_step(frac):
         tr = trim(ac, 90.0, sim=sim)
         lo, hi = sim.actuators.lower, sim.actuators.upper
         cmd = {"ruddervon_left": frac * hi[2], "ruddervon_right": frac * lo[3]}
-        hs[fast] = sim.run(tr.state, cmd, t_end=5.0, dt_out=0.1)
+        hs[fast] = sim.run(tr.state, cmd, t_end=5.0, dt_out=DT_OUT)
     a, b = hs[True], hs[False]
     assert a.status.startswith("stopped: left envelope: beta")
     assert b.status.startswith("stopped: left envelope: beta")
     assert a.n_steps == b.n_steps
     assert len(a.t) == len(b.t)
     assert abs(a.t[-1] - b.t[-1]) < 1e-9
-    assert round(a.t[-1] / 0.1) != a.t[-1] / 0.1  # the stop is inside an interval
+    assert round(a.t[-1] / DT_OUT) != a.t[-1] / DT_OUT  # the stop is inside an interval
     assert abs(np.degrees(a.beta[-1])) > 20.0
     assert not np.any(np.isnan(a.M_aero_b))
