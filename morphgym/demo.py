@@ -78,7 +78,7 @@ def main(argv=None) -> int:
     asym = morphgym.wind_tunnel(ac, 90.0, 0.0, morph={"gull_left": 0.0}, vlm=vlm)
     save_panels(asym, out / "panels_asymmetric.png")
     anti = morphgym.wind_tunnel(
-        ac, 90.0, 0.0, morph={"gull_left": -math.radians(30), "gull_right": math.radians(30)}
+        ac, 90.0, 0.0, morph={"gull_left": math.radians(30), "gull_right": -math.radians(30)}
     )
     save_panels(anti, out / "panels_antisymmetric.png")
     ref = {"gull_left": math.radians(30.0), "gull_right": math.radians(30.0)}

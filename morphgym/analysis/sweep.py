@@ -12,10 +12,11 @@ Sweep variables (``variable=``), all in degrees except the fraction:
 - ``"<morph variable>_deg"``: one morph variable, e.g. ``"gull_left_deg"``,
   ``"gull_right_deg"``, ``"ruddervon_left_deg"``;
 - ``"gull_sym_deg"``: both gull angles set to the value;
-- ``"gull_anti_deg"``: the paper's antisymmetric gull, ``gull_right = +x``,
-  ``gull_left = -x`` (right wing V, left wing inverted V);
+- ``"gull_anti_deg"``: the paper's antisymmetric gull, ``gull_left = +x``,
+  ``gull_right = -x`` (for x > 0 the paper's right-wing "V", our inverted gull, and
+  the left seagull: the paper's right turn; docs/design.md section 1);
 - ``"asym_fraction"``: the x-axis of the paper's Figs. 16-17, the fraction f of the
-  antisymmetric configuration, ``gull_right = f theta_max``, ``gull_left = -f theta_max``
+  antisymmetric configuration, ``gull_left = f theta_max``, ``gull_right = -f theta_max``
   (``theta_max_deg``, default 30). f is allowed in [-1, 1]; -f is the mirror image of f;
 - ``"ruddervon_sym_deg"``: both ruddervons set to the value (positive = trailing edge
   down on both, an elevator deflection).
@@ -60,8 +61,8 @@ MAX_POINTS = 100_000
 # variables that set two morph variables at once: name -> ((morph var, sign), ...)
 COMBINED = {
     "gull_sym_deg": (("gull_left", 1.0), ("gull_right", 1.0)),
-    "gull_anti_deg": (("gull_left", -1.0), ("gull_right", 1.0)),
-    "asym_fraction": (("gull_left", -1.0), ("gull_right", 1.0)),
+    "gull_anti_deg": (("gull_left", 1.0), ("gull_right", -1.0)),
+    "asym_fraction": (("gull_left", 1.0), ("gull_right", -1.0)),
     "ruddervon_sym_deg": (("ruddervon_left", 1.0), ("ruddervon_right", 1.0)),
 }
 FLOW = ("alpha_deg", "beta_deg")
@@ -72,8 +73,8 @@ VARIABLE_LABELS = {
     "gull_left_deg": "left gull angle θ_L (deg)",
     "gull_right_deg": "right gull angle θ_R (deg)",
     "gull_sym_deg": "symmetric gull angle θ_L = θ_R (deg)",
-    "gull_anti_deg": "antisymmetric gull angle θ_R = −θ_L (deg)",
-    "asym_fraction": "asymmetry fraction f (−),  θ_R = −θ_L = f·θ_max",
+    "gull_anti_deg": "antisymmetric gull angle θ_L = −θ_R (deg)",
+    "asym_fraction": "asymmetry fraction f (−),  θ_L = −θ_R = f·θ_max",
     "ruddervon_sym_deg": "symmetric ruddervon deflection (deg, TE down +)",
 }
 
@@ -394,7 +395,7 @@ PRESETS: dict[str, Preset] = {
         "asym_fraction",
         _lin(0.0, 1.0, 21),
         ("CL", "Cl", "Cm", "Cn"),
-        "Paper Fig. 16: antisymmetric gull wing (θ_R = −θ_L = f·{theta:g}°) from the "
+        "Paper Fig. 16: antisymmetric gull wing (θ_L = −θ_R = f·{theta:g}°) from the "
         "flat wing, β = {beta:g}°",
         beta_deg=0.0,
     ),
@@ -403,7 +404,7 @@ PRESETS: dict[str, Preset] = {
         "asym_fraction",
         _lin(0.0, 1.0, 21),
         ("CL", "Cl", "Cm", "Cn"),
-        "Paper Fig. 17: antisymmetric gull wing (θ_R = −θ_L = f·{theta:g}°) from the "
+        "Paper Fig. 17: antisymmetric gull wing (θ_L = −θ_R = f·{theta:g}°) from the "
         "flat wing, β = {beta:g}°",
         beta_deg=-1.0,
     ),

@@ -51,7 +51,7 @@ def test_cli_preset_writes_csv_and_png(tmp_path):
     rows = _read_csv(out / "fig16.csv")
     assert len(rows) == 3
     assert {"asym_fraction", "CL", "Cl", "Cm", "Cn", "gull_left_deg"} <= set(rows[0])
-    assert float(rows[-1]["gull_left_deg"]) == pytest.approx(-30.0)
+    assert float(rows[-1]["gull_left_deg"]) == pytest.approx(30.0)  # the paper's sense
     png = out / "fig16.png"
     assert png.stat().st_size > 1000
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -145,7 +145,7 @@ def test_sweep_matches_individual_calls(ac):
         assert all(abs(row[k] - ref[k]) <= 1e-12 for k in COEFS)
     res = sweep(ac, "gull_anti_deg", [10.0], mesh=MESH)
     ref = wind_tunnel(
-        ac, morph={"gull_right": math.radians(10), "gull_left": -math.radians(10)}, mesh=MESH
+        ac, morph={"gull_left": math.radians(10), "gull_right": -math.radians(10)}, mesh=MESH
     ).as_dict()
     assert all(abs(res.rows[0][k] - ref[k]) <= 1e-12 for k in COEFS)
 
@@ -171,7 +171,7 @@ def test_asym_fraction_mirror_is_antisymmetric(ac, beta):
     f, th = 0.6, math.radians(30.0)
     res = sweep(ac, "asym_fraction", [f, -f], mesh=MESH, beta_deg=beta)
     mirror = wind_tunnel(
-        ac, beta_deg=-beta, morph={"gull_right": -f * th, "gull_left": f * th}, mesh=MESH
+        ac, beta_deg=-beta, morph={"gull_left": -f * th, "gull_right": f * th}, mesh=MESH
     )
     a = res.rows[0]
     for k in ("Cl", "Cn", "CY"):
