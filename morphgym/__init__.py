@@ -32,6 +32,9 @@ def _register_envs() -> None:
         gymnasium.register(
             id=ENV_ID,
             entry_point="morphgym.envs.gull_wing:MorphingGullWingEnv",
+            # gym.make_vec(..., vectorization_mode="vector_entry_point"): N aircraft per
+            # compiled call (morphgym.envs.vector)
+            vector_entry_point="morphgym.envs.vector:make_vector_env",
             max_episode_steps=1500,  # 30 s at 50 Hz, the env's own default time limit
             reward_threshold=1200.0,  # a mean of 0.8 of the best per-step reward
         )
