@@ -261,9 +261,17 @@ class MorphingGullWingEnv(gym.Env):
 
     ## Starting State
 
-    Level trim at the reference airspeed (``trim(..., free="gull")`` on the
-    env's mesh: symmetric gull, symmetric ruddervon and throttle; computed on a
-    1 m/s airspeed grid and cached per aircraft, mesh and airspeed), at an
+    Level trim at the reference airspeed on the env's mesh, computed on a 1 m/s
+    airspeed grid and cached per aircraft, mesh, airspeed and shape. With
+    ``actuation="independent"`` (``trim_gull_deg="auto"`` -> None): the trim of
+    the symmetric gull, symmetric ruddervon and throttle at zero pitch (the
+    seagull reference, about 34 deg). With ``actuation="antisymmetric"``
+    (``"auto"`` -> 0): the flat wing, trimmed in alpha, ruddervon and throttle, as
+    the paper's antisymmetric turn starts; only about the flat wing does a
+    positive antisymmetric command give the paper's right turn (about the
+    seagull trim the same command flattens the right wing, whose added lift rolls
+    the aircraft left). A number trims at that symmetric gull (deg, -35 to 45)
+    with alpha free. The episode starts at an
     altitude drawn from ``altitude_range`` and a heading uniform in [-180, 180)
     deg, plus uniform perturbations scaled by ``perturbation_scale`` (half-widths
     at 1: airspeed 1 m/s, alpha and beta 0.5 deg, roll 2 deg, pitch 1 deg, body
@@ -351,6 +359,7 @@ class MorphingGullWingEnv(gym.Env):
         success_heading_tol_deg: float = 5.0,
         success_altitude_tol_m: float = 30.0,
         success_hold_s: float = 5.0,
+        trim_gull_deg: float | str | None = "auto",
     ):
         from morphgym.warmup import ensure_compiled
 
@@ -359,6 +368,15 @@ class MorphingGullWingEnv(gym.Env):
         self.render_mode = render_mode
         self.model = _choice("model", model, MODELS)
         self.actuation = _choice("actuation", actuation, ACTUATIONS)
+        # The antisymmetric layout flies about the flat wing, as the paper's antisymmetric
+        # turn does: only there does a positive antisymmetric command turn the aircraft
+        # right (first rolling left, the adverse M4 roll). About the seagull trim (~34 deg)
+        # the same command flattens the right wing, whose added lift rolls the aircraft left.
+        if isinstance(trim_gull_deg, str) and trim_gull_deg == "auto":
+            trim_gull_deg = 0.0 if self.actuation == "antisymmetric" else None
+        if trim_gull_deg is not None:
+            trim_gull_deg = _num("trim_gull_deg", trim_gull_deg, -35.0, 45.0, unit="deg")
+        self.trim_gull_deg = trim_gull_deg
         self.task = _choice("task", task, TASKS)
         self.integrator = _choice("integrator", integrator, INTEGRATORS)
         self.observation = _choice("observation", observation, OBSERVATIONS)
@@ -550,7 +568,7 @@ class MorphingGullWingEnv(gym.Env):
     def _trim(self, airspeed: float):
         from morphgym.analysis.trim import trim
 
-        key = (self._ac_key, self.mesh, airspeed)
+        key = (self._ac_key, self.mesh, airspeed, self.trim_gull_deg)
         if key not in _TRIMS:
             skey = (self._ac_key, self.mesh)
             if skey not in _TRIM_SIMS:
@@ -558,7 +576,12 @@ class MorphingGullWingEnv(gym.Env):
 
                 _TRIM_SIMS[skey] = Simulator(self.ac, mesh=self.mesh)
             try:
-                _TRIMS[key] = trim(self.ac, airspeed, sim=_TRIM_SIMS[skey])
+                kw = (
+                    {}
+                    if self.trim_gull_deg is None
+                    else {"free": "alpha", "gull_deg": self.trim_gull_deg}
+                )
+                _TRIMS[key] = trim(self.ac, airspeed, sim=_TRIM_SIMS[skey], **kw)
             except ValueError as e:
                 raise ValueError(f"airspeed_range={self.airspeed_range}: {e}") from None
         return _TRIMS[key]
