@@ -11,6 +11,7 @@ visited state against the exact lattice's at that state, relative to the
 episode's peak.
 
     python bench/aero_table.py [--mesh coarse] [--episodes 20] [--json out/bench_aero_table.json]
+    python bench/aero_table.py --rhs-only   # RHS and mass-derivative costs only (seconds)
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from morphgym.aero.basis import direct_basis
 from morphgym.aero.table import AeroTable, packed_size, table_basis_into, table_workspace
 from morphgym.analysis.aero_check import episode_errors, random_episodes
 from morphgym.dynamics.fast import rhs_into, workspace
+from morphgym.dynamics.mass import lumps_analytic_derivatives_of, lumps_fd_derivatives_of
 
 
 @njit(cache=False)
@@ -57,6 +59,75 @@ def best_of(f, repeats=5):
     return best
 
 
+@njit(cache=False)
+def _deriv_loop(Q, kind, mass, need, X, dX, HX, Jo, dJ, HJ):
+    parent, axis, hinge, gains, X0, body, m, coupled = mass[:8]
+    for k in range(Q.shape[0]):
+        if kind == 0:
+            lumps_fd_derivatives_of(parent, axis, hinge, gains, X0, body, m, Q[k], 1e-4,
+                                    coupled, need, X, dX, HX, Jo, dJ, HJ)  # fmt: skip
+        else:
+            lumps_analytic_derivatives_of(parent, axis, hinge, gains, X0, body, m, Q[k],
+                                          coupled, need, X, dX, HX, Jo, dJ, HJ)  # fmt: skip
+
+
+def rhs_costs(ac, mesh, n_eval=5000, repeats=5):
+    """CPU (time.process_time) and wall time of one compiled RHS evaluation with the
+    shape held and with all four variables moving (the moving one takes the mass lumps'
+    q-derivatives at every stage), and of the derivatives alone by the paper's central
+    differences (9 poses) and analytically (one pose and the twists); best of repeats."""
+    from morphgym.sim import Simulator
+
+    sim = Simulator(ac, integrator="rk4", dt=0.01, mesh=mesh, fast_aero="exact")
+    n = ac.n_morph
+    y0 = morphgym.State.flight(ac, 40.0, alpha_deg=3.0).vector()
+    rng = np.random.default_rng(0)
+    Qs = rng.uniform(ac.q_lower, ac.q_upper, (n_eval, n))
+    fp = sim.fast
+    L = fp.mass[4].shape[0]
+    ws = workspace(n, L)
+    yd = np.empty_like(y0)
+    Yh = np.repeat(y0[None], n_eval, axis=0)
+    Ym = Yh.copy()
+    Ym[:, 13 : 13 + n] = Qs
+    Ym[:, 13 + n : 13 + 2 * n] = rng.uniform(-3.0, 3.0, (n_eval, n))
+    aero = fp.held_basis(y0[13 : 13 + n].copy())
+    qc0 = y0[13 : 13 + n].copy()
+
+    def timed(f):
+        f()
+        cpu = wall = np.inf
+        for _ in range(repeats):
+            c, w = time.process_time(), time.perf_counter()
+            f()
+            cpu = min(cpu, time.process_time() - c)
+            wall = min(wall, time.perf_counter() - w)
+        return cpu / n_eval * 1e6, wall / n_eval * 1e6
+
+    out = {}
+    for label, YY in (("held", Yh), ("moving", Ym)):
+        out[f"rhs_{label}_cpu_us"], out[f"rhs_{label}_wall_us"] = timed(
+            lambda YY=YY: _rhs_loop(
+                YY, qc0, fp.act, fp.thrust, fp.mass, aero, fp.env, fp.cache, ws, yd
+            )  # fmt: skip
+        )
+    bufs = (np.empty((L, 3)), np.empty((n, L, 3)), np.empty((n, n, L, 3)), np.empty((3, 3)),
+            np.empty((n, 3, 3)), np.empty((n, n, 3, 3)))  # fmt: skip
+    need = np.ones(n, dtype=np.uint8)
+    for kind, label in ((0, "fd"), (1, "analytic")):
+        out[f"mass_derivs_{label}_cpu_us"], out[f"mass_derivs_{label}_wall_us"] = timed(
+            lambda kind=kind: _deriv_loop(Qs, kind, fp.mass, need, *bufs)
+        )
+    print(
+        f"load average {os.getloadavg()[0]:.1f}; one RHS evaluation: held "
+        f"{out['rhs_held_cpu_us']:.1f} us CPU ({out['rhs_held_wall_us']:.1f} wall), moving "
+        f"{out['rhs_moving_cpu_us']:.1f} us CPU ({out['rhs_moving_wall_us']:.1f} wall); mass "
+        f"derivatives alone: central differences {out['mass_derivs_fd_cpu_us']:.1f} us CPU, "
+        f"analytic {out['mass_derivs_analytic_cpu_us']:.1f} us CPU (the compiled path's)"
+    )
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mesh", default="coarse")
@@ -64,7 +135,15 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--rhs-only", action="store_true",
+                    help="only the RHS and mass-derivative costs (no table build)")  # fmt: skip
     a = ap.parse_args(argv)
+    if a.rhs_only:
+        out = rhs_costs(morphgym.load_aircraft("gull_wing"), a.mesh)
+        if a.json:
+            Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+            Path(a.json).write_text(json.dumps(out, indent=1))
+        return out
     print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     limits = threadpool_limits(1)  # noqa: F841 - kept: one BLAS thread for the exact bases
     ac = morphgym.load_aircraft("gull_wing")
@@ -164,7 +243,7 @@ def main(argv=None):
         print(f"batched control step, N = {N}: {out[f'batched_{N}_steps_per_s']:.0f} steps/s")
 
     # breakdown of the step: one RHS evaluation held and moving (the moving one takes
-    # the mass lumps' q-derivatives, 9 poses of every lump, at every stage)
+    # the mass lumps' q-derivatives, analytic: one pose and the twists, at every stage)
     fp = sim.fast
     ws2 = workspace(n, fp.mass[4].shape[0])
     yd = np.empty_like(y0)

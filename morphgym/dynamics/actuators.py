@@ -62,7 +62,11 @@ import math
 import numpy as np
 from numba import njit
 
-from morphgym.dynamics.mass import lumps_fd_derivatives_of, lumps_rates
+from morphgym.dynamics.mass import (
+    lumps_analytic_derivatives_of,
+    lumps_fd_derivatives_of,
+    lumps_rates,
+)
 
 
 @njit(cache=True)
@@ -100,9 +104,17 @@ def _variant_terms(q, p, mass):
     if model == 0:
         for i in range(n):
             need[i] = 1 if p[i] != 0.0 else 0
-    lumps_fd_derivatives_of(
-        parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo, dJ, HJ
-    )
+    # the momenta of the path's own right-hand side: delta 0 marks the compiled path's
+    # analytic derivatives, otherwise the exact path's central differences
+    if delta == 0.0:
+        lumps_analytic_derivatives_of(
+            parent, axis, hinge, gains, X0, body, m, q, coupled, need, X, dX, HX, Jo, dJ, HJ
+        )
+    else:
+        lumps_fd_derivatives_of(
+            parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo, dJ,
+            HJ,
+        )  # fmt: skip
     if model == 1:
         return Jo, d, dd, h
     vec = np.empty((5, 3))
@@ -175,7 +187,8 @@ def hard_stops(y, n, lower, upper, mass):
     clamp's shape change at fixed momentum, R_e keeps the CM's earth position, and
     (V_b, omega_b) keep the variant's P_e and H_e. mass = (parent, axis, hinge, gains,
     X0, body, m, coupled, delta, m_tot, J_ref, model) as in the compiled path, model
-    0 full, 1 inertia_only, 2 rigid.
+    0 full, 1 inertia_only, 2 rigid; delta is the central-difference step of the mass
+    derivatives, 0 for the analytic ones (the compiled path's).
     """
     stopped = 0
     for i in range(n):

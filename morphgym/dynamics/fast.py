@@ -26,7 +26,7 @@ from numba import njit
 from morphgym.aero.basis import basis_loads_into, direct_basis
 from morphgym.dynamics.actuators import hard_stops, pdot_into
 from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
-from morphgym.dynamics.mass import lumps_fd_derivatives_of, lumps_rates
+from morphgym.dynamics.mass import lumps_analytic_derivatives_of, lumps_rates
 
 
 @njit(cache=True)
@@ -54,7 +54,8 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     """ydot (filled in place) of the morphing EOM with the frozen-shape aero basis.
 
     act = (omega, zeta, lower, upper, rate_limit); thrust = (T_max, tau, dir_b, point_b);
-    mass = (parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model);
+    mass = (parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model)
+    (delta 0: the analytic derivatives used here, also by the hard stops);
     aero = (QF, QM, Jp, cA, Mp, on); env = (g_e, wind_e, gravity_on, thrust_on);
     cache = (q_cached (n,), X, dX, HX, Jo, dJ, HJ, valid (1 + n,)) updated in place;
     ws = :func:`workspace` (its arrays hold this evaluation's intermediate results).
@@ -102,10 +103,11 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
                 if valid[1 + i] != 1.0:
                     missing = True
         if missing:
-            lumps_fd_derivatives_of(
-                parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo,
-                dJ, HJ,
-            )  # fmt: skip
+            # analytic (twist) derivatives: one pose instead of the 1 + 2n of central
+            # differences (docs/design.md section 9, item 3)
+            lumps_analytic_derivatives_of(
+                parent, axis, hinge, gains, X0, body, m, q, coupled, need, X, dX, HX, Jo, dJ, HJ
+            )
             for i in range(n):
                 q_c[i] = q[i]
                 valid[1 + i] = float(need[i])
@@ -239,8 +241,10 @@ def _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
 
 @njit(cache=True)
 def _finite(y):
+    # A state beyond 1e100 has diverged just as surely as an inf one, and the squares
+    # taken by the envelope and the diagnostics would overflow to inf on it.
     for i in range(y.shape[0]):
-        if not np.isfinite(y[i]):
+        if not abs(y[i]) < 1e100:
             return False
     return True
 
@@ -588,9 +592,19 @@ class FastPath:
         )  # fmt: skip
         model = {"full": 0, "inertia_only": 1, "rigid": 2}[cfg.model]
         self.mass = (
-            mm._parent, mm._axis, mm._hinge, mm._gains, mm.X0, mm.body, mm.m, mm.coupled,
-            float(mm.delta), float(mm.mass), sim.eom.J_ref.copy(), model,
-        )  # fmt: skip
+            mm._parent,
+            mm._axis,
+            mm._hinge,
+            mm._gains,
+            mm.X0,
+            mm.body,
+            mm.m,
+            mm.coupled,
+            0.0,
+            float(mm.mass),
+            sim.eom.J_ref.copy(),
+            model,
+        )  # fmt: skip  (delta 0: analytic mass derivatives, in the RHS and the hard stops)
         self.env = (
             np.array([0.0, 0.0, cfg.g]), np.asarray(cfg.wind_e, float), bool(cfg.gravity),
             bool(cfg.thrust),

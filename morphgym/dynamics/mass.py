@@ -55,6 +55,16 @@ Morphing derivatives (never differences in time)
         1 + 2n poses with twists; measured Hessian error 1e-10 m/rad^2 on one
         hinge). A check on the paper's method and the more accurate of the two,
         about twice as slow on the gull wing (the fd mode skips uncoupled pairs).
+    ``"analytic"``: first and second derivatives both exact, from one pose and the
+        joint-tree twists (:func:`lumps_analytic_derivatives_of`: the twists'
+        own q-derivatives follow the tree parent-first, and
+        ``d2x/dq_u dq_v = dOm_kv/dq_u x x + Om_kv x dx/dq_u + dc_kv/dq_u``). No
+        truncation error; the compiled RK4 path (:mod:`morphgym.dynamics.fast`)
+        uses it, the exact path keeps ``"fd"``. Measured over 30 random gull-wing
+        shapes: equal to ``"twist"`` in X, dX and dJ to the last bit, Hessians
+        within 3.6e-11 (HX) and 1e-10 (HJ) relative (the twist mode's own
+        difference error); ``"fd"`` departs from it by 1.7e-9 (dX), 9.6e-8 (HX),
+        6.2e-9 (dJ) and 6.6e-7 (HJ) relative, its truncation error.
 
 Units: kg, m, rad, s. Body axes (x forward, y right, z down), about O.
 """
@@ -68,7 +78,7 @@ from numba import njit
 
 from morphgym.geometry.kinematics import body_poses, body_twists, transform_points
 
-MODES = ("fd", "twist")
+MODES = ("fd", "twist", "analytic")
 DEFAULT_DELTA = 1.0e-4  # rad: virtual-displacement step of the "fd" mode
 DEFAULT_DELTA_TWIST = 1.0e-5  # rad: step for differencing the exact Jacobian ("twist")
 
@@ -311,6 +321,182 @@ def lumps_twist_derivatives(
 
 
 @njit(cache=True)
+def lumps_analytic_derivatives_of(
+    parent, axis, hinge, gains, X0, body, m, q, coupled, need, X, dX, HX, Jo, dJ, HJ
+):
+    """Exact q-derivatives of the lump positions and of J from the joint-tree twists.
+
+    Same arguments and outputs as :func:`lumps_fd_derivatives_of` (no step). Body k's
+    points move as ``dx/dq_v = Om_kv x x + c_kv`` (:func:`body_twists`). Joint j
+    (parent body p, child k) adds ``g_jv a_j`` to ``Om_kv`` and ``-g_jv a_j x h_j``
+    to ``c_kv``, where the world axis ``a_j`` and hinge point ``h_j`` ride on body p,
+    so ``d a_j / dq_u = Om_pu x a_j`` and ``d h_j / dq_u = Om_pu x h_j + c_pu``. Hence
+    the per-body second twists ``W_kuv = dOm_kv/dq_u`` and ``D_kuv = dc_kv/dq_u``
+    follow the tree parent-first, and a lump's Hessian is
+    ``d2x/dq_u dq_v = W_kuv x x + Om_kv x dx/dq_u + D_kuv``. J's derivatives are
+    the chain rule of ``sum m (|r|^2 I - r r^T)``. One pose, no truncation error:
+    only round-off (checked against central differences in tests/unit/test_mass.py).
+    """
+    n = q.shape[0]
+    nb = parent.shape[0] + 1
+    R = np.empty((nb, 3, 3))
+    t = np.empty((nb, 3))
+    Om = np.empty((nb, n, 3))
+    c = np.empty((nb, n, 3))
+    W = np.zeros((nb, n, n, 3))
+    D = np.zeros((nb, n, n, 3))
+    a = np.empty(3)
+    h = np.empty(3)
+    # dep[k, v]: body k moves with q_v; its lumps' other entries are exact zeros, written
+    # without arithmetic (each variable drives a few parts of the gull wing's seven)
+    dep = np.zeros((nb, n), dtype=np.uint8)
+    _pose_lumps(parent, axis, hinge, gains, q, X0, body, m, R, t, X, Jo)
+    body_twists(parent, axis, hinge, gains, R, t, Om, c)
+    for j in range(parent.shape[0]):
+        p = parent[j]
+        k = j + 1
+        for v in range(n):
+            dep[k, v] = 1 if (dep[p, v] == 1 or gains[j, v] != 0.0) else 0
+        for e in range(3):
+            a[e] = R[p, e, 0] * axis[j, 0] + R[p, e, 1] * axis[j, 1] + R[p, e, 2] * axis[j, 2]
+            h[e] = (
+                R[p, e, 0] * hinge[j, 0] + R[p, e, 1] * hinge[j, 1] + R[p, e, 2] * hinge[j, 2]
+                + t[p, e]
+            )  # fmt: skip
+        for u in range(n):
+            if need[u] == 0:  # second twists are read only for pairs of moving variables
+                continue
+            # da = Om_pu x a, dh = Om_pu x h + c_pu (a and h ride on the parent)
+            o0, o1, o2 = Om[p, u, 0], Om[p, u, 1], Om[p, u, 2]
+            da0 = o1 * a[2] - o2 * a[1]
+            da1 = o2 * a[0] - o0 * a[2]
+            da2 = o0 * a[1] - o1 * a[0]
+            dh0 = o1 * h[2] - o2 * h[1] + c[p, u, 0]
+            dh1 = o2 * h[0] - o0 * h[2] + c[p, u, 1]
+            dh2 = o0 * h[1] - o1 * h[0] + c[p, u, 2]
+            # d(a x h)/dq_u = da x h + a x dh
+            s0 = da1 * h[2] - da2 * h[1] + a[1] * dh2 - a[2] * dh1
+            s1 = da2 * h[0] - da0 * h[2] + a[2] * dh0 - a[0] * dh2
+            s2 = da0 * h[1] - da1 * h[0] + a[0] * dh1 - a[1] * dh0
+            for v in range(n):
+                if need[v] == 0:
+                    continue
+                g = gains[j, v]
+                W[k, u, v, 0] = W[p, u, v, 0] + g * da0
+                W[k, u, v, 1] = W[p, u, v, 1] + g * da1
+                W[k, u, v, 2] = W[p, u, v, 2] + g * da2
+                D[k, u, v, 0] = D[p, u, v, 0] - g * s0
+                D[k, u, v, 1] = D[p, u, v, 1] - g * s1
+                D[k, u, v, 2] = D[p, u, v, 2] - g * s2
+    L = X0.shape[0]
+    for v in range(n):
+        if need[v] == 0:
+            continue
+        for e in range(3):
+            for f in range(3):
+                dJ[v, e, f] = 0.0
+        for i in range(L):
+            k = body[i]
+            if dep[k, v] == 0:
+                dX[v, i, 0] = 0.0
+                dX[v, i, 1] = 0.0
+                dX[v, i, 2] = 0.0
+                continue
+            o0, o1, o2 = Om[k, v, 0], Om[k, v, 1], Om[k, v, 2]
+            x0, x1, x2 = X[i, 0], X[i, 1], X[i, 2]
+            r0 = o1 * x2 - o2 * x1 + c[k, v, 0]
+            r1 = o2 * x0 - o0 * x2 + c[k, v, 1]
+            r2 = o0 * x1 - o1 * x0 + c[k, v, 2]
+            dX[v, i, 0] = r0
+            dX[v, i, 1] = r1
+            dX[v, i, 2] = r2
+            mi = m[i]
+            dot2 = 2.0 * (x0 * r0 + x1 * r1 + x2 * r2)
+            dJ[v, 0, 0] += mi * (dot2 - 2.0 * r0 * x0)
+            dJ[v, 1, 1] += mi * (dot2 - 2.0 * r1 * x1)
+            dJ[v, 2, 2] += mi * (dot2 - 2.0 * r2 * x2)
+            dJ[v, 0, 1] -= mi * (r0 * x1 + x0 * r1)
+            dJ[v, 0, 2] -= mi * (r0 * x2 + x0 * r2)
+            dJ[v, 1, 2] -= mi * (r1 * x2 + x1 * r2)
+        dJ[v, 1, 0] = dJ[v, 0, 1]
+        dJ[v, 2, 0] = dJ[v, 0, 2]
+        dJ[v, 2, 1] = dJ[v, 1, 2]
+    for u in range(n):
+        if need[u] == 0:
+            continue
+        for v in range(u, n):
+            if need[v] == 0:
+                continue
+            if coupled[u, v] == 0:
+                # no body moves with both: every term below is an exact zero
+                for i in range(L):
+                    for e in range(3):
+                        HX[u, v, i, e] = 0.0
+                        HX[v, u, i, e] = 0.0
+                for e in range(3):
+                    for f in range(3):
+                        HJ[u, v, e, f] = 0.0
+                        HJ[v, u, e, f] = 0.0
+                continue
+            H00 = H11 = H22 = H01 = H02 = H12 = 0.0
+            for i in range(L):
+                k = body[i]
+                if dep[k, u] == 0 or dep[k, v] == 0:
+                    for e in range(3):
+                        HX[u, v, i, e] = 0.0
+                        HX[v, u, i, e] = 0.0
+                    continue
+                x0, x1, x2 = X[i, 0], X[i, 1], X[i, 2]
+                ru0, ru1, ru2 = dX[u, i, 0], dX[u, i, 1], dX[u, i, 2]
+                rv0, rv1, rv2 = dX[v, i, 0], dX[v, i, 1], dX[v, i, 2]
+                w0, w1, w2 = W[k, u, v, 0], W[k, u, v, 1], W[k, u, v, 2]
+                o0, o1, o2 = Om[k, v, 0], Om[k, v, 1], Om[k, v, 2]
+                h0 = w1 * x2 - w2 * x1 + o1 * ru2 - o2 * ru1 + D[k, u, v, 0]
+                h1 = w2 * x0 - w0 * x2 + o2 * ru0 - o0 * ru2 + D[k, u, v, 1]
+                h2 = w0 * x1 - w1 * x0 + o0 * ru1 - o1 * ru0 + D[k, u, v, 2]
+                HX[u, v, i, 0] = h0
+                HX[u, v, i, 1] = h1
+                HX[u, v, i, 2] = h2
+                HX[v, u, i, 0] = h0
+                HX[v, u, i, 1] = h1
+                HX[v, u, i, 2] = h2
+                # d2(r r^T) = r_uv r^T + r r_uv^T + r_u r_v^T + r_v r_u^T
+                mi = m[i]
+                P00 = 2.0 * (h0 * x0 + ru0 * rv0)
+                P11 = 2.0 * (h1 * x1 + ru1 * rv1)
+                P22 = 2.0 * (h2 * x2 + ru2 * rv2)
+                tr = P00 + P11 + P22
+                H00 += mi * (tr - P00)
+                H11 += mi * (tr - P11)
+                H22 += mi * (tr - P22)
+                H01 -= mi * (h0 * x1 + x0 * h1 + ru0 * rv1 + rv0 * ru1)
+                H02 -= mi * (h0 * x2 + x0 * h2 + ru0 * rv2 + rv0 * ru2)
+                H12 -= mi * (h1 * x2 + x1 * h2 + ru1 * rv2 + rv1 * ru2)
+            for uu, vv in ((u, v), (v, u)):
+                HJ[uu, vv, 0, 0] = H00
+                HJ[uu, vv, 1, 1] = H11
+                HJ[uu, vv, 2, 2] = H22
+                HJ[uu, vv, 0, 1] = H01
+                HJ[uu, vv, 1, 0] = H01
+                HJ[uu, vv, 0, 2] = H02
+                HJ[uu, vv, 2, 0] = H02
+                HJ[uu, vv, 1, 2] = H12
+                HJ[uu, vv, 2, 1] = H12
+
+
+@njit(cache=True)
+def lumps_analytic_derivatives(
+    parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
+):
+    """All of :func:`lumps_analytic_derivatives_of` (every morph variable; delta unused,
+    kept so that the three modes share one signature)."""
+    need = np.ones(q.shape[0], dtype=np.uint8)
+    lumps_analytic_derivatives_of(
+        parent, axis, hinge, gains, X0, body, m, q, coupled, need, X, dX, HX, Jo, dJ, HJ
+    )
+
+
+@njit(cache=True)
 def lumps_rates(X, dX, HX, dJ, m, p, pdot, V, A, vec, Jdot):
     """Eqs. 26-27, 29-31 for morph rates p and accelerations pdot (n,).
 
@@ -382,8 +568,9 @@ def _all_finite(x):
 
 
 @njit(cache=True)
-def mass_state_kernel(parent, axis, hinge, gains, X0, body, m, q, p, pdot, twist, delta, coupled):
+def mass_state_kernel(parent, axis, hinge, gains, X0, body, m, q, p, pdot, kind, delta, coupled):
     """Fused :meth:`MassModel.evaluate`: derivatives then rates, one compiled call.
+    kind: index into MODES (0 fd, 1 twist, 2 analytic).
 
     Returns (status, X, V, A, J, Jdot, vec); status 0 = ok, 1/2/3 = q/p/pdot not
     finite (outputs then undefined). ``vec`` rows as in :func:`lumps_rates`.
@@ -406,8 +593,12 @@ def mass_state_kernel(parent, axis, hinge, gains, X0, body, m, q, p, pdot, twist
     HX = np.empty((n, n, L, 3))
     dJ = np.empty((n, 3, 3))
     HJ = np.empty((n, n, 3, 3))
-    if twist:
+    if kind == 1:
         lumps_twist_derivatives(
+            parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
+        )
+    elif kind == 2:
+        lumps_analytic_derivatives(
             parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
         )
     else:
@@ -477,8 +668,9 @@ class MassModel:
 
     Args:
         aircraft: an :class:`~morphgym.aircraft.aircraft.Aircraft` with mass parts.
-        mode: ``"fd"`` (paper eqs. 25-29, central differences) or ``"twist"``
-            (exact first derivatives); see the module docstring.
+        mode: ``"fd"`` (paper eqs. 25-29, central differences), ``"twist"``
+            (exact first derivatives) or ``"analytic"`` (exact first and second
+            derivatives); see the module docstring.
         delta: virtual-displacement step, rad; default 1e-4 (``"fd"``) or
             1e-5 (``"twist"``), in [1e-8, 1e-1].
 
@@ -575,7 +767,9 @@ class MassModel:
         Jo = np.empty((3, 3))
         dJ = np.empty((n, 3, 3))
         HJ = np.empty((n, n, 3, 3))
-        kern = lumps_fd_derivatives if mode == "fd" else lumps_twist_derivatives
+        kern = (lumps_fd_derivatives, lumps_twist_derivatives, lumps_analytic_derivatives)[
+            MODES.index(mode)
+        ]
         kern(
             self._parent, self._axis, self._hinge, self._gains, self.X0, self.body, self.m, q,
             delta, self.coupled, X, dX, HX, Jo, dJ, HJ,
@@ -607,15 +801,15 @@ class MassModel:
         non-finite entry. ``mode`` overrides the model's mode (its default delta).
         """
         if mode is None or mode == self.mode:
-            twist, delta = self.mode == "twist", self.delta
+            kind, delta = MODES.index(self.mode), self.delta
         else:
-            twist, delta = _check_mode(mode) == "twist", _check_delta(None, mode)
+            kind, delta = MODES.index(_check_mode(mode)), _check_delta(None, mode)
         q = self._arr("q", q)
         p = self._arr("p", p)
         pdot = self._arr("pdot", pdot)
         status, X, V, A, Jo, Jdot, vec = mass_state_kernel(
             self._parent, self._axis, self._hinge, self._gains, self.X0, self.body, self.m,
-            q, p, pdot, twist, delta, self.coupled,
+            q, p, pdot, kind, delta, self.coupled,
         )  # fmt: skip
         if status:
             name, x = (("q", q), ("p", p), ("pdot", pdot))[status - 1]

@@ -133,6 +133,7 @@ def test_one_hinge_derivatives_vs_analytic(seed):
     K = skew(a)
     fd = MassModel(ac)
     tw = MassModel(ac, mode="twist")
+    an = MassModel(ac, mode="analytic")
     I3 = np.eye(3)
     for q in (-0.7, 0.0, 0.35, 0.9):
         R = rot(a, g * q)
@@ -161,7 +162,8 @@ def test_one_hinge_derivatives_vs_analytic(seed):
         )
         sJ = np.abs(J).max()  # kg m^2; J's errors scale with it (and with (2 g)^3)
         # fd: truncation delta^2/6 d3x/dq3 (module docstring); twist: exact first derivatives
-        for mm, tol1, tol2 in ((fd, 1e-8, 1e-7), (tw, 1e-13, 1e-9)):
+        # analytic: no truncation at all, round-off only
+        for mm, tol1, tol2 in ((fd, 1e-8, 1e-7), (tw, 1e-13, 1e-9), (an, 1e-13, 1e-12)):
             D = mm.derivatives([q])
             np.testing.assert_allclose(D.r_cm, c, rtol=0, atol=1e-13)
             np.testing.assert_allclose(D.J, J, rtol=0, atol=1e-13 * sJ)
@@ -202,6 +204,79 @@ def test_mixed_hessian_fd_vs_twist():
         np.testing.assert_allclose(A.HJ, B.HJ, rtol=0, atol=1e-6)
 
 
+def random_tree(seed):
+    """Five hinges in a branching tree (two off the body, chains of two and three),
+    three variables each driving several hinges with random gains: every pair of
+    variables is coupled, so all mixed Hessian terms are in play."""
+    rng = np.random.default_rng(seed)
+    ref = Reference(S=1.0, c=1.0, b=1.0)
+    pf = Planform("w", "body", (Section((0.0, 0.0, 0.0), 1.0), Section((0.0, 1.0, 0.0), 1.0)))
+    names = ("a", "b", "c")
+    mv = tuple(MorphVariable(k, -1.0, 1.0) for k in names)
+    parents = ("body", "j0", "body", "j2", "j3")
+    joints, masses = [], [
+        MassPart("body", "body", 5.0, tuple(rng.uniform(-0.2, 0.2, 3)),
+                 tuple(map(tuple, random_inertia(rng, 5.0)))),
+    ]  # fmt: skip
+    for j, par in enumerate(parents):
+        drive = {k: float(rng.uniform(-2.0, 2.0)) for k in names if rng.uniform() < 0.7}
+        drive = drive or {"a": 1.3}
+        axis = tuple(rng.normal(size=3))
+        joints.append(Joint(f"j{j}", par, tuple(rng.uniform(-0.6, 0.6, 3)), axis, drive))
+        mj = float(rng.uniform(0.3, 2.0))
+        masses.append(
+            MassPart(f"p{j}", f"j{j}", mj, tuple(rng.uniform(-1.0, 1.0, 3)),
+                     tuple(map(tuple, random_inertia(rng, mj))))
+        )  # fmt: skip
+    return Aircraft("tree", ref, mv, tuple(joints), (pf,), tuple(masses))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_analytic_derivatives_vs_central_differences(seed):
+    """Analytic (twist) Jacobian and Hessian against central differences taken here,
+    independently of the model's own difference modes: dX, dJ from positions at
+    q +- 1e-6 (truncation ~1e-12 r g^3, round-off ~1e-10), HX, HJ from the analytic
+    Jacobian at q +- 1e-5, on random shapes of a coupled random tree."""
+    ac = random_tree(seed)
+    an = MassModel(ac, mode="analytic")
+    assert an.coupled.min() == 1
+    rng = np.random.default_rng(100 + seed)
+    n = ac.n_morph
+    for _ in range(4):
+        q = rng.uniform(-1.0, 1.0, n)
+        D = an.derivatives(q)
+        for k in range(n):
+            e = np.zeros(n)
+            e[k] = 1e-6
+            dX = (an.lumps(q + e) - an.lumps(q - e)) / 2e-6
+            dJ = (an.mass_properties(q + e)[1] - an.mass_properties(q - e)[1]) / 2e-6
+            assert np.abs(D.dX[k] - dX).max() <= 1e-8 * np.abs(D.dX).max()
+            assert np.abs(D.dJ[k] - dJ).max() <= 1e-8 * np.abs(D.dJ).max()
+            e[k] = 1e-5
+            Dp, Dm = an.derivatives(q + e), an.derivatives(q - e)
+            HX = (Dp.dX - Dm.dX) / 2e-5  # row k: d/dq_k of every dX[v]
+            HJ = (Dp.dJ - Dm.dJ) / 2e-5
+            assert np.abs(D.HX[k] - HX).max() <= 1e-6 * np.abs(D.HX).max()
+            assert np.abs(D.HJ[k] - HJ).max() <= 1e-6 * np.abs(D.HJ).max()
+        assert np.abs(D.HX[0, 1]).max() > 1e-2  # mixed terms are really exercised
+        np.testing.assert_array_equal(D.HX, D.HX.transpose(1, 0, 2, 3))
+
+
+def test_gull_fd_vs_analytic(gull, model):
+    """The paper's central differences (delta 1e-4) against the analytic derivatives on
+    random gull-wing shapes: the fd truncation error of the module docstring."""
+    an = MassModel(gull, mode="analytic")
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = rng.uniform(gull.q_lower, gull.q_upper)
+        A, B = model.derivatives(q), an.derivatives(q)
+        np.testing.assert_array_equal(A.X, B.X)
+        np.testing.assert_allclose(A.dX, B.dX, rtol=0, atol=3e-9)
+        np.testing.assert_allclose(A.HX, B.HX, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(A.dJ, B.dJ, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(A.HJ, B.HJ, rtol=0, atol=1e-6 * np.abs(B.J).max())
+
+
 def test_gull_fd_vs_twist(gull, model):
     tw = MassModel(gull, mode="twist")
     rng = np.random.default_rng(5)
@@ -229,7 +304,7 @@ def history(gull):
     return qpa
 
 
-@pytest.mark.parametrize("mode", ["fd", "twist"])
+@pytest.mark.parametrize("mode", ["fd", "twist", "analytic"])
 def test_lump_velocity_acceleration_vs_time_differences(gull, mode):
     mm = MassModel(gull, mode=mode)
     qpa = history(gull)

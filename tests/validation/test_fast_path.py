@@ -126,11 +126,12 @@ def _free_cmd(t):
 @pytest.mark.parametrize("model", ["full", "inertia_only", "rigid"])
 def test_fast_path_equals_exact_rk4_without_aero(model):
     """With the aerodynamics off the compiled path makes no approximation: it must be the
-    exact RK4 path (same steps, commands held the same way) to round-off, for every EOM
-    variant, with gravity, thrust and the morphing terms in play. Measured after 0.6 s,
-    relative to each quantity's scale: 9.5e-9 (full: the central-difference Hessians,
-    delta 1e-4 rad, carry round-off of eps / delta^2 ~ 2e-8), 4e-11 (inertia_only),
-    7e-16 (rigid)."""
+    exact RK4 path (same steps, commands held the same way) to the difference of their
+    mass derivatives, for every EOM variant, with gravity, thrust and the morphing terms
+    in play: the compiled path's are analytic, the exact path's central differences
+    (delta 1e-4 rad: truncation ~1e-9 relative in dr/dq, ~1e-7 in the Hessians, plus
+    round-off eps / delta^2 ~ 2e-8). Measured after 0.6 s, relative to each quantity's
+    scale: 6.3e-9 (full), 4.5e-9 (inertia_only), 7e-16 (rigid)."""
     ac = morphgym.load_aircraft("gull_wing")
     state = morphgym.State.flight(
         ac, 40.0, alpha_deg=3.0, euler_deg=(10.0, 5.0, 0.0), omega_b=(0.3, -0.2, 0.1),
