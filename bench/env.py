@@ -11,7 +11,10 @@ loads: one more right-hand side), and in the Python outside both (the env's and
 gymnasium's wrappers'), with gymnasium's
 Pendulum-v1 timed in the same run as a yardstick. The same is repeated with
 ``step_diagnostics=False``. The env's own Python is then measured exactly with
-the physics call stubbed out (``env_python_us_per_step``).
+the physics call stubbed out (``env_python_us_per_step``). Then the batched env
+(``gym.make_vec(..., vectorization_mode="vector_entry_point")``, N = 64:
+``batched_steps_per_s``) and the single env with exact lattice bases instead of
+the table (``exact_steps_per_s``), each with CPU time beside wall time.
 """
 
 from __future__ import annotations
@@ -258,6 +261,55 @@ def run_pendulum(steps: int, seed: int) -> tuple[float, float]:
     return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0)
 
 
+def run_batched(num_envs: int, steps: int, seed: int, step_diagnostics: bool = True) -> dict:
+    """gym.make_vec(..., vectorization_mode="vector_entry_point"): N aircraft per compiled
+    control step (morphgym.envs.vector), random actions, autoreset; env steps per second
+    (N per vector step), wall and CPU."""
+    venv = gym.make_vec("MorphingGullWing-v0", num_envs=num_envs,
+                        vectorization_mode="vector_entry_point",
+                        step_diagnostics=step_diagnostics)  # fmt: skip
+    venv.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    shape = (num_envs,) + venv.single_action_space.shape
+    for _ in range(3):
+        venv.step(rng.uniform(-1.0, 1.0, shape).astype(np.float32))
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    for _ in range(steps):
+        venv.step(rng.uniform(-1.0, 1.0, shape).astype(np.float32))
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    venv.close()
+    n = num_envs * steps
+    return {"num_envs": num_envs, "vector_steps": steps, "steps_per_s": n / wall,
+            "steps_per_cpu_s": n / cpu}  # fmt: skip
+
+
+def run_exact_aero(steps: int, seed: int) -> dict:
+    """The single env on the compiled path with exact lattice bases (fast_aero="exact",
+    knots along the moving shape) instead of the table: steps/s, wall and CPU."""
+    from morphgym.dynamics.fast import FastPath
+
+    env = gym.make("MorphingGullWing-v0")
+    env.reset(seed=seed)
+    sim = env.unwrapped.sim
+    sim.fast = FastPath(sim)
+    rng = np.random.default_rng(seed)
+    b0 = sim.fast.n_basis_builds
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    for _ in range(steps):
+        _, _, te, tr, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        if te or tr:
+            env.reset()
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    out = {"steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu,
+           "basis_builds_per_step": (sim.fast.n_basis_builds - b0) / steps}  # fmt: skip
+    env.close()
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=1000)
@@ -274,6 +326,17 @@ def main(argv=None):
     res["pendulum_steps_per_s"], res["pendulum_steps_per_cpu_s"] = run_pendulum(20000, args.seed)
     res["steps_per_s"] = res["default"]["steps_per_s"]
     res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
+    res["batched_64"] = run_batched(64, max(1, args.steps // 64), args.seed)
+    res["batched_steps_per_s"] = res["batched_64"]["steps_per_s"]
+    res["batched_steps_per_cpu_s"] = res["batched_64"]["steps_per_cpu_s"]
+    res["exact_aero"] = run_exact_aero(max(20, args.steps // 10), args.seed)
+    res["exact_steps_per_s"] = res["exact_aero"]["steps_per_s"]
+    print(
+        f"batched N=64     {res['batched_steps_per_s']:6.0f} env steps/s "
+        f"({res['batched_steps_per_cpu_s']:.0f} per CPU s); exact-basis aero "
+        f"{res['exact_steps_per_s']:.0f} steps/s ({res['exact_aero']['steps_per_cpu_s']:.0f} "
+        f"per CPU s, {res['exact_aero']['basis_builds_per_step']:.2f} bases/step)"
+    )
     for k in ("default", "no_diagnostics"):
         r = res[k]
         print(
