@@ -152,7 +152,9 @@ def export(run: str, dest_stem: str, which: str = "best") -> dict:
         "hyperparams": cfg["hyperparams"],
         "source": source,
         "best_model_at_steps": best_at if source == "best" else steps,
-        "trained_steps": int(timing[-1]["total_steps"]) if timing else mon_steps,
+        "trained_steps": steps
+        if steps is not None
+        else (int(timing[-1]["total_steps"]) if timing else mon_steps),
         "train_wall_s": float(sum(t["wall_s"] for t in timing)) if timing else mon_t,
         "n_envs": cfg["n_envs"],
         "vec": cfg.get("vec"),

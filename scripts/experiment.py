@@ -15,7 +15,7 @@ each RL row over ``--seeds`` training seeds (mean +- std of the per-seed figures
     python scripts/experiment.py --rows pid shaped --episodes 20
 
 A run is ``runs/{algo}_antisymmetric[_inertia_only]_s{seed}`` (train.py's default
-name); its EvalCallback best model is evaluated when present, else model.zip.
+name); its model.zip (the last one trained) is evaluated, else its EvalCallback best model.
 Rows whose runs are missing are reported as missing, never filled in. Raw results:
 ``--out``/{row}.json (every episode) and ``--out``/table.md.
 """
@@ -63,7 +63,8 @@ def run_dir(runs, row, seed):
 
 
 def model_of(run):
-    for p in (os.path.join(run, "best_model", "best_model.zip"), os.path.join(run, "model.zip")):
+    # the final (or newest checkpointed) model, else the EvalCallback's best
+    for p in (os.path.join(run, "model.zip"), os.path.join(run, "best_model", "best_model.zip")):
         if os.path.exists(p):
             return p
     return None
