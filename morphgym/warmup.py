@@ -125,6 +125,9 @@ def _stages():
     return [("lattice", tunnel), ("trim", trim), ("environment", env), ("exact path", exact)]
 
 
+_RUNNING_ENV = "_MORPHGYM_WARMUP_PID"
+
+
 def ensure_compiled(quiet: bool = False, stages=None, stream=None) -> bool:
     """Make sure the kernels are compiled and cached; True if this call compiled them.
 
@@ -132,7 +135,10 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None) -> bool:
     of the default workload (tests use it).
     """
     global _done, _running
-    if _done or _running:
+    # os.environ, not only the module flag: run as ``python -m morphgym.warmup`` this
+    # file is also loaded as "__main__", whose flags the env's import does not see, and
+    # a second flock on the lock file from the same process would wait forever
+    if _done or _running or os.environ.get(_RUNNING_ENV) == str(os.getpid()):
         return False
     stamp = stamp_path()
     if stamp.exists():
@@ -153,6 +159,7 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None) -> bool:
             )
             out.flush()
         _running = True
+        os.environ[_RUNNING_ENV] = str(os.getpid())
         try:
             for i, (name, fn) in enumerate(stages):
                 if not quiet:
@@ -161,6 +168,7 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None) -> bool:
                 fn()
         finally:
             _running = False
+            os.environ.pop(_RUNNING_ENV, None)
         stamp.parent.mkdir(parents=True, exist_ok=True)
         tmp = stamp.with_suffix(f".tmp{os.getpid()}")
         tmp.write_text(f"{time.time()}\n")
@@ -188,4 +196,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from morphgym.warmup import main as _main  # the module the env's import uses
+
+    raise SystemExit(_main())
