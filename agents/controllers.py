@@ -15,19 +15,21 @@ Feedback uses the observation only (the normalised entries of the env's
 observation table); ``info`` is read for the reset's trim and heading change
 (the open-loop manoeuvres) and never for a state the aircraft could not sense.
 
-Channel signs, measured on the env (tests/agents/test_controllers.py checks
-them on the current model, so a change in the physics fails a test rather
-than a turn):
+Channel signs and sizes are measured, not assumed. The antisymmetric gull's sense
+depends on the trim the layout flies about, so every feedback controller probes a
+copy of its env at construction (:func:`probe_roll`: the sign of the roll a +0.3
+antisymmetric step gives, and how fast it gets to 15 deg) and scales its roll-loop
+gains by it. Measured on the current model:
 
-- antisymmetric gull, positive (right wing toward the inverted gull): the
-  aerodynamic roll moment is negative, and the body rolls *left* and keeps
-  rolling (about -11 deg after 1 s at +0.05 rad from the seagull trim); the
-  morphing moment M4 is positive while the wings move: it opposes the
-  aerodynamic moment, so the adverse roll comes from M4 during the fold;
-- symmetric ruddervon, positive: nose down (strong: -10 deg alpha in 0.5 s at
-  +0.04 rad);
-- symmetric gull, positive: less lift (a slow sink, airspeed up);
-- throttle, positive: airspeed up.
+- antisymmetric layout (flat-wing trim, the env's default): positive = right
+  turn, after a wrong-way (left) roll of about 4 deg, the adverse M4 roll;
+  15 deg of bank take 2.9 s at +0.3;
+- about the seagull trim (``trim_gull_deg=None``, and the independent layout):
+  positive rolls the body left throughout, 15 deg in 0.56 s at +0.1;
+- symmetric ruddervon, positive: nose down; throttle, positive: airspeed up;
+  flattening the left gull from the seagull trim rolls right.
+
+tests/agents/test_controllers.py checks these on the current model.
 
 Names (``CONTROLLERS``): ``trim_hold``, ``paper_asymmetric``,
 ``paper_antisymmetric``, ``pid``, ``shaped``.
@@ -48,6 +50,59 @@ S_DV, S_ANGLE, S_P, S_Q, S_R, S_RREF, S_DH, S_CLIMB = 10.0, 0.35, 2.0, 1.0, 1.0,
 # the env's action scaling (rad per unit action); the layouts' docstring table
 GULL_RAD = 1.0
 RUDDERVON_RAD = 0.4
+
+
+_PROBES: dict = {}
+# seconds x unit action to roll 15 deg at the layout's trim, where pid's gains were tuned
+# (antisymmetric layout about the seagull trim: 0.1 -> 15 deg in 0.56 s, measured)
+REF_T_PER_UNIT = 0.056
+PROBE_AMP = 0.3
+PROBE_ROLL = math.radians(15.0)
+
+
+def probe_roll(env) -> tuple[float, float]:
+    """Measure, on a fresh copy of ``env`` (same kwargs, still air, no perturbation),
+    the antisymmetric gull's roll response: (sign, s x unit action to roll 15 deg).
+
+    The sense depends on the trim the layout flies about (about the flat wing a positive
+    antisymmetric command first rolls the body left by a few degrees, the adverse M4
+    roll, and then banks it right; about the seagull trim it rolls left throughout), so
+    the controllers measure it instead of assuming it. Cached per env id and kwargs."""
+    import gymnasium as gym
+
+    spec = env.spec if env.spec is not None else env.unwrapped.spec
+    kw = dict(spec.kwargs)
+    key = (spec.id, repr(sorted(kw.items())))
+    if key in _PROBES:
+        return _PROBES[key]
+    kw.update(
+        task="hold",
+        turbulence="none",
+        perturbation_scale=0.0,
+        step_diagnostics=False,
+        sensor_noise=0.0,
+    )
+    e = gym.make(spec.id, **kw)
+    obs, _ = e.reset(seed=0)
+    r0 = math.atan2(obs[I_SROLL], obs[I_CROLL])
+    u = e.unwrapped
+    a = np.zeros(e.action_space.shape, np.float32)
+    if u.actuation == "antisymmetric":
+        a[0] = PROBE_AMP
+    else:
+        a[0], a[1] = PROBE_AMP, -PROBE_AMP
+    d, k = 0.0, 0
+    while k < 400:
+        k += 1
+        obs, _, term, _, _ = e.step(a)
+        d = math.atan2(obs[I_SROLL], obs[I_CROLL]) - r0
+        if abs(d) >= PROBE_ROLL or term:
+            break
+    e.close()
+    sign = 1.0 if d > 0 else -1.0
+    res = (sign, k * float(u.dt) * PROBE_AMP * PROBE_ROLL / max(abs(d), 1e-6))
+    _PROBES[key] = res
+    return res
 
 
 class Controller:
@@ -166,8 +221,8 @@ class PID(Controller):
 
     Bank command: the coordinated-turn bank of the reference turn rate,
     atan(V r_ref / g), plus ``k_psi`` times the heading error, limited to
-    ``max_bank_deg``. Roll loop: the antisymmetric gull is ``-(k_phi e_phi + k_i
-    int e_phi - k_p p)`` (negative antisymmetric = right roll, measured),
+    ``max_bank_deg``. Roll loop: the antisymmetric gull is ``sign (k_phi e_phi + k_i
+    int e_phi - k_p p)`` (sign and gain scale measured by :func:`probe_roll`),
     limited to ``max_anti_deg``. It reacts to the body roll at once: when the
     fold's M4 first rolls the body away from the turn, it commands *more* fold,
     the behaviour the paper warns about.
@@ -209,7 +264,14 @@ class PID(Controller):
             k_v_i=k_v_i,
         )
         self.max_bank = math.radians(max_bank_deg)
-        self.max_anti = math.radians(max_anti_deg)
+        # gains tuned about the seagull trim; the roll loop is rescaled by the measured
+        # response (a slower one gets proportionally more gain) and its sign measured
+        self.roll_sign, t_unit = probe_roll(env)
+        g = float(np.clip(t_unit / REF_T_PER_UNIT, 0.2, 20.0))
+        self.gain_scale = g
+        for name in ("k_phi", "k_phi_i", "k_p"):
+            self.k[name] *= g
+        self.max_anti = min(math.radians(max_anti_deg) * g, math.radians(40.0))
 
     def reset(self, obs, info=None):
         super().reset(obs, info)
@@ -231,7 +293,7 @@ class PID(Controller):
         e = phi_cmd - phi
         self.i_phi = float(np.clip(self.i_phi + e * self.dt, -0.5, 0.5))
         u = k["k_phi"] * e + k["k_phi_i"] * self.i_phi - k["k_p"] * p
-        return -float(np.clip(u, -self.max_anti, self.max_anti)) / GULL_RAD
+        return self.roll_sign * float(np.clip(u, -self.max_anti, self.max_anti)) / GULL_RAD
 
     def longitudinal(self, o, phi):
         k = self.k

@@ -25,13 +25,24 @@ def _hold(env, a, steps):
 
 
 def test_channel_signs_as_the_controllers_assume():
-    """The signs agents/controllers.py is written with, on the current model."""
-    env = _env(perturbation_scale=0.0, step_diagnostics=True)
-    env.reset(seed=0, options={"heading_change_deg": 90.0})
-    info = _hold(env, np.array([0.05, 0, 0, 0], np.float32), 5)
-    assert info["M4"][0] > 0 > info["M_aero_b"][0]  # the fold's M4 opposes its aero moment
-    info = _hold(env, np.array([0.05, 0, 0, 0], np.float32), 45)
-    assert info["roll"] < math.radians(-5)  # positive antisymmetric: the body rolls left
+    """The senses agents/controllers.py is written with, on the current model."""
+    from agents.controllers import probe_roll
+
+    # flat-wing trim (antisymmetric default): positive turns right after an adverse roll
+    env = _env(perturbation_scale=0.0, step_diagnostics=True, task="hold", turbulence=None)
+    obs, _ = env.reset(seed=0)
+    roll0 = math.atan2(obs[6], obs[7])
+    rolls = []
+    for _ in range(200):
+        obs, _, term, _, info = env.step(np.array([0.3, 0, 0, 0], np.float32))
+        assert not term
+        rolls.append(info["roll"] - roll0)
+    assert min(rolls[:50]) < math.radians(-1.0)  # first the wrong way (left)
+    assert rolls[-1] > math.radians(10.0)  # then a right bank
+    assert probe_roll(env)[0] == 1.0
+    # about the seagull trim the same command rolls left throughout
+    env = _env(perturbation_scale=0.0, trim_gull_deg=None)
+    assert probe_roll(env)[0] == -1.0
     obs, _ = env.reset(seed=0)
     alpha0 = float(obs[1]) * 0.35  # the observation's alpha / 0.35
     info = _hold(env, np.array([0, 0, 0.05, 0], np.float32), 10)
