@@ -76,9 +76,14 @@ def resolve(args) -> tuple[dict, dict, dict]:
     env_kwargs = dict(hp.pop("env_kwargs", {}) or {})
     env_kwargs.update(parse_kv(args.env_kwargs, "--env-kwargs"))
     n_envs = int(hp.pop("n_envs", 1))
-    # not an SB3 argument: the ScaleAction wrapper's factor (rl-zoo: env_wrapper)
+    # not SB3 arguments: the env wrapper (rl-zoo's key); train.py knows ScaleAction only
     args.action_scale = hp.pop("action_scale", None)
-    hp.pop("env_wrapper", None)
+    wrappers = hp.pop("env_wrapper", None) or []
+    for w in wrappers if isinstance(wrappers, list) else [wrappers]:
+        name, kw = (w, {}) if isinstance(w, str) else next(iter(w.items()))
+        if name != "agents.sb3.ScaleAction":
+            raise ValueError(f"env_wrapper {name!r}: train.py supports agents.sb3.ScaleAction")
+        args.action_scale = (kw or {}).get("scale", 0.25)
     n_timesteps = int(float(hp.pop("n_timesteps", 100000)))
     norm = hp.pop("normalize", False)
     norm = _eval_kwargs_string(norm)

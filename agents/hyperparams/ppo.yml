@@ -21,8 +21,7 @@ MorphingGullWing-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
   # the learner's [-1, 1] times 0.25 (agents.sb3.ScaleAction): +-14 deg gulls,
-  # +-5.7 deg ruddervons; rl_zoo3 applies the same wrapper through env_wrapper
-  action_scale: 0.25
+  # +-5.7 deg ruddervons; train.py and rl_zoo3 both apply it from env_wrapper
   env_wrapper:
     - agents.sb3.ScaleAction:
         scale: 0.25
