@@ -309,8 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--vec",
         choices=("auto", "batched", "subproc", "dummy"),
         default="auto",
-        help="vector env: the env's batched one when it has it (auto), SB3's "
-        "SubprocVecEnv or DummyVecEnv",
+        help="vector env: auto = SubprocVecEnv for --n-envs > 1 else DummyVecEnv; "
+        "batched = the env's own compiled vector env (one process, N aircraft per call)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the model and the envs")
     p.add_argument(

@@ -85,7 +85,7 @@ def batched_available(env_id: str = ENV_ID) -> bool:
 
 def _sb3_adapter():
     """The env package's adapter from its gymnasium VectorEnv to an SB3 VecEnv, if any."""
-    for mod, name in (("morphgym.envs.vector", "SB3VecEnv"), ("morphgym.envs.sb3", "SB3VecEnv")):
+    for mod, name in (("morphgym.envs.vector_sb3", "SB3VecEnv"),):
         try:
             m = __import__(mod, fromlist=[name])
         except ImportError:
@@ -108,8 +108,8 @@ def make_vec_env(
     by ``action_scale`` (see :class:`ScaleAction`) when given.
 
     ``vec``: "batched" (the env's own compiled vector env, through its SB3
-    adapter), "subproc" (SubprocVecEnv, one process per env), "dummy" (all in
-    this process) or "auto": batched when the env provides it, else subproc for
+    adapter ``morphgym.envs.vector_sb3.SB3VecEnv``), "subproc" (SubprocVecEnv, one
+    process per env), "dummy" (all in this process) or "auto": subproc for
     n_envs > 1 and dummy for one env.
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
@@ -119,18 +119,13 @@ def make_vec_env(
     if vec not in ("auto", "batched", "subproc", "dummy"):
         raise ValueError(f"vec={vec!r}; allowed: 'auto', 'batched', 'subproc', 'dummy'")
     if vec == "auto":
-        vec = "batched" if batched_available(env_id) else ("subproc" if n_envs > 1 else "dummy")
+        # the batched env landed after this module's runs; it is opt-in (vec="batched")
+        vec = "subproc" if n_envs > 1 else "dummy"
     if vec == "batched":
         adapter = _sb3_adapter()
         if adapter is None or getattr(gym.spec(env_id), "vector_entry_point", None) is None:
             raise ValueError("vec='batched': this morphgym has no batched vector env yet")
-        venv = gym.make_vec(
-            env_id,
-            num_envs=n_envs,
-            vectorization_mode="vector_entry_point",
-            **dict(env_kwargs or {}),
-        )
-        sb3 = adapter(venv)
+        sb3 = adapter(n_envs, **dict(env_kwargs or {}))
         if seed is not None:
             sb3.seed(seed)
         path = None if monitor_dir is None else os.path.join(monitor_dir, "vec")
