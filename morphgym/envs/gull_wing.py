@@ -1,4 +1,4 @@
-"""MorphingGullWing-v0: the Gymnasium environment (DESIGN.md section 9)."""
+"""MorphingGullWing-v0: the Gymnasium environment (README, "The environment")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""MorphingGullWing-v0 against Gymnasium's and SB3's conventions (DESIGN.md section 9)."""
+"""MorphingGullWing-v0 against Gymnasium's and SB3's conventions (README, "The environment")."""
 
 import math
 import pickle
