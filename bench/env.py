@@ -71,19 +71,8 @@ def run_env(steps: int, seed: int, **kw) -> dict:
     sim = u.sim
     t_build = _Timer(sim.fast, "_build")
     t_exact = _Timer(sim.eom, "_aero")
-    t_diag = _Timer(u, "_diagnostics")
-    aero_in_step = [0.0]
-    inner = sim.step
-
-    def step_and_count(*a, **kw):
-        a0 = t_build.total + t_exact.total
-        try:
-            return inner(*a, **kw)
-        finally:
-            aero_in_step[0] += t_build.total + t_exact.total - a0
-
-    sim.step = step_and_count
-    t_step = _Timer(sim, "step")
+    t_adv = _Timer(u, "_advance")  # the physics call (with the diagnostics when compiled)
+    t_diag = _Timer(u, "_diagnostics")  # diagnostics outside it (not the compiled path)
     builds0 = sim.fast.n_basis_builds
     resets = 0
     t0 = time.perf_counter()
@@ -103,19 +92,13 @@ def run_env(steps: int, seed: int, **kw) -> dict:
         env.reset()
         t_reset_total += time.perf_counter() - t1
     reset_s = t_reset_total / 5
-    for t in (t_step, t_build, t_diag, t_exact):
+    for t in (t_adv, t_build, t_diag, t_exact):
         t.undo()
-    del sim.step  # the counting wrapper (an instance attribute over the method)
     aero = t_build.total + t_exact.total
     step_wall = wall - resets * reset_s
-    sim_s = t_step.total
+    phys_s = t_adv.total
     diag_s = t_diag.total
-    python_s = step_wall - sim_s - diag_s
-    # the shares add up to 1: sim.step (the physics call; with the default tabulated aero
-    # the load basis is interpolated inside its compiled kernel, so aero and EOM are not
-    # separable there), the per-step diagnostics, and the Python outside both (the env's
-    # and gym.make's wrappers'). Lattice work (basis builds, exact solves) is timed
-    # wherever it happens.
+    python_s = step_wall - phys_s - diag_s
     out = {
         "steps": steps,
         "episodes_reset": resets,
@@ -124,19 +107,102 @@ def run_env(steps: int, seed: int, **kw) -> dict:
         "steps_per_cpu_s": steps / cpu,
         "us_per_step": 1e6 * step_wall / steps,
         "reset_ms": 1e3 * reset_s,
+        "compiled_step": u._stepper is not None,
         "fast_aero": "table" if getattr(sim.fast, "table", None) is not None else "exact",
-        "share_sim_step": sim_s / step_wall,
-        "share_lattice_in_sim_step": aero_in_step[0] / step_wall,
-        "share_lattice_in_diagnostics": (aero - aero_in_step[0]) / step_wall,
-        "share_diagnostics": diag_s / step_wall,
+        "share_physics_call": phys_s / step_wall,
+        "share_lattice": aero / step_wall,
+        "share_diagnostics_outside": diag_s / step_wall,
         "share_python_outside": python_s / step_wall,
-        "env_python_us_per_step": 1e6 * python_s / steps,
-        "sim_step_us": 1e6 * sim_s / steps,
-        "diagnostics_us": 1e6 * diag_s / steps,
+        "physics_call_us": 1e6 * phys_s / steps,
+        "python_outside_us": 1e6 * python_s / steps,
         "basis_builds_per_step": (sim.fast.n_basis_builds - builds0) / steps,
     }
     env.close()
     return out
+
+
+def kernel_split(seed: int, reps: int = 3000) -> dict:
+    """What one compiled control step is made of, timed inside compiled loops (no call
+    overhead): a table evaluation of the load basis, a right-hand side of the EOM with
+    the wings moving, and the whole step; plus the call overhead from Python (argument
+    unboxing). The step does n_sub + 1 table evaluations (one per RK4 substep, one for
+    the diagnostics) and 4 n_sub + 1 right-hand sides."""
+    from numba import njit
+
+    from morphgym.aero.table import table_basis_into
+    from morphgym.dynamics.control_step import table_steps_diag
+    from morphgym.dynamics.fast import rhs_into
+
+    @njit
+    def loop_table(N, q, rho, tab, QF, QM, Jp, Mp, tws):
+        for _ in range(N):
+            q[0] += 1e-9  # a moving shape
+            table_basis_into(q, rho, tab, QF, QM, Jp, Mp, tws)
+
+    @njit
+    def loop_rhs(N, y, qc, act, thrust, mass, aero, env, cache, ws, ydot):
+        for _ in range(N):
+            y[13] += 1e-12
+            rhs_into(y, qc, 0.5, act, thrust, mass, aero, env, cache, ws, ydot)
+
+    @njit
+    def loop_step(Y0, Q, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, cache, envl,
+                  bufs, out):  # fmt: skip
+        y = Y0.copy()
+        for k in range(Q.shape[0]):
+            if k % 50 == 0:
+                y[:] = Y0
+            table_steps_diag(y, Q[k], thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
+                             cache, envl, bufs, True, out)  # fmt: skip
+
+    env = gym.make("MorphingGullWing-v0")
+    u = env.unwrapped
+    env.reset(seed=seed)
+    stp = u._stepper
+    fp = stp.fp
+    y0 = u._y.copy()
+    n = u.n
+    rng = np.random.default_rng(seed)
+    Q = y0[13 : 13 + n] + rng.uniform(-0.1, 0.1, (reps, n))
+    out = np.zeros((10, 3))
+    args = (0.5, stp.h, u.substeps, fp.act, fp.thrust, fp.mass, stp.tab, stp.rho, stp.aero,
+            fp.env, fp.cache, fp.envl, stp.bufs, out)  # fmt: skip
+    loop_step(y0, Q[:5], *args)
+    t0 = time.perf_counter()
+    loop_step(y0, Q, *args)
+    step_us = 1e6 * (time.perf_counter() - t0) / reps
+    QF, QM, Jp, cA, Mp, _ = stp.aero
+    q = y0[13 : 13 + n].copy()
+    targs = (q, stp.rho, stp.tab, QF, QM, Jp, Mp, stp.bufs[3])
+    loop_table(5, *targs)
+    t0 = time.perf_counter()
+    loop_table(reps, *targs)
+    table_us = 1e6 * (time.perf_counter() - t0) / reps
+    y = y0.copy()
+    y[13 + n : 13 + 2 * n] = 0.1  # morph rates: the moving-shape right-hand side
+    ydot = np.empty_like(y)
+    rargs = (y, Q[0], fp.act, fp.thrust, fp.mass, stp.aero, fp.env, fp.cache, stp.bufs[0], ydot)
+    loop_rhs(5, *rargs)
+    t0 = time.perf_counter()
+    loop_rhs(reps, *rargs)
+    rhs_us = 1e6 * (time.perf_counter() - t0) / reps
+    d = np.zeros((10, 3))
+    stp.step_diag(y0.copy(), Q[0], 0.5, u.substeps, d)
+    t0 = time.perf_counter()
+    for k in range(reps):
+        stp.step_diag(y0.copy(), Q[k], 0.5, u.substeps, d)
+    call_us = 1e6 * (time.perf_counter() - t0) / reps
+    m = u.substeps
+    env.close()
+    return {
+        "table_eval_us": table_us,
+        "rhs_moving_us": rhs_us,
+        "compiled_step_us": step_us,
+        "table_share_of_step": (m + 1) * table_us / step_us,
+        "rhs_share_of_step": (4 * m + 1) * rhs_us / step_us,
+        "call_from_python_us": call_us,
+        "call_overhead_us": call_us - step_us,
+    }
 
 
 def env_python_overhead(steps: int, seed: int) -> dict:
@@ -152,8 +218,8 @@ def env_python_overhead(steps: int, seed: int) -> dict:
         stepper = env if wrapped else u
         env.reset(seed=seed)
         stepper.step(np.zeros(5, np.float32))
-        st = u._state
-        u._advance = lambda cmd, st=st: (st.copy(), "ok")
+        y_fixed = u._y.copy()
+        u._advance = lambda cmd, y=y_fixed, u=u: (y.copy(), u._t + u.dt, "ok", None)
         rng = np.random.default_rng(seed)
         acts = rng.uniform(-1, 1, (steps, 5)).astype(np.float32)
         pend = gym.make("Pendulum-v1").unwrapped
@@ -174,12 +240,12 @@ def env_python_overhead(steps: int, seed: int) -> dict:
             best_p = min(best_p, (time.process_time() - t0) / steps)
         out[label] = 1e6 * best
         out[f"pendulum_us_{label}"] = 1e6 * best_p
-    # the stub's own cost (State.copy) is in the figure: subtract it
+    # the stub's own cost (a state copy) is in the figure: subtract it
     stub = np.inf
     for _ in range(7):
         t0 = time.process_time()
         for _ in range(steps):
-            st.copy()
+            y_fixed.copy()
         stub = min(stub, 1e6 * (time.process_time() - t0) / steps)
     out["stub_us"] = stub
     out["env_python_us"] = out["bare"] - stub
@@ -321,6 +387,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     res = {"default": run_env(args.steps, args.seed)}
     res["no_diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=False)
+    res["kernel_split"] = kernel_split(args.seed)
     res["python_overhead"] = env_python_overhead(1000, args.seed)
     res["env_python_us_per_step"] = res["python_overhead"]["env_python_us"]
     res["pendulum_steps_per_s"], res["pendulum_steps_per_cpu_s"] = run_pendulum(20000, args.seed)
@@ -341,15 +408,23 @@ def main(argv=None):
         r = res[k]
         print(
             f"{k:15s} {r['steps_per_s']:6.0f} steps/s ({r['steps_per_cpu_s']:.0f} per CPU s) "
-            f"{r['us_per_step']:7.0f} us/step; sim.step {100 * r['share_sim_step']:4.1f}% "
-            f"(lattice {100 * r['share_lattice_in_sim_step']:4.1f}%, aero {r['fast_aero']}), "
-            f"diagnostics {100 * r['share_diagnostics']:4.1f}% "
-            f"(lattice {100 * r['share_lattice_in_diagnostics']:4.1f}%), Python outside "
-            f"{100 * r['share_python_outside']:4.1f}%; bases/step {r['basis_builds_per_step']:.2f}"
+            f"{r['us_per_step']:6.0f} us/step: physics call {r['physics_call_us']:.0f} us "
+            f"({100 * r['share_physics_call']:.0f}%, aero {r['fast_aero']}, lattice "
+            f"{100 * r['share_lattice']:.1f}%), Python outside {r['python_outside_us']:.0f} us "
+            f"({100 * r['share_python_outside']:.0f}%); bases/step "
+            f"{r['basis_builds_per_step']:.2f}"
         )
+    ks = res["kernel_split"]
+    print(
+        f"compiled step    {ks['compiled_step_us']:.0f} us inside numba: table evaluation "
+        f"{ks['table_eval_us']:.1f} us x (substeps + 1) = {100 * ks['table_share_of_step']:.0f}%, "
+        f"EOM right-hand side {ks['rhs_moving_us']:.1f} us x (4 substeps + 1) = "
+        f"{100 * ks['rhs_share_of_step']:.0f}%; called from Python {ks['call_from_python_us']:.0f}"
+        f" us (argument unboxing {ks['call_overhead_us']:.0f} us)"
+    )
     po = res["python_overhead"]
     print(
-        f"env's own Python around sim.step: {po['env_python_us']:.1f} us/step "
+        f"env's own Python around the physics call: {po['env_python_us']:.1f} us/step "
         f"({po['env_python_via_gym_make_us']:.1f} us through gym.make's wrappers); "
         f"a bare Pendulum-v1 step {po['pendulum_us_bare']:.1f} us in the same run "
         f"(ratio {po['env_python_in_pendulum_steps']:.2f})"

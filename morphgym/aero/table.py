@@ -145,13 +145,13 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
         mj = noff[j + 1] - noff[j]
         base = poff[k]
         for a in range(4):
+            # four rows per pass over acc: the pass is bound by loads and stores of acc
             row_a = base + (J0[i] + a) * mj + J0[j]
             wa = W[i, a]
-            for b in range(4):
-                wab = wa * W[j, b]
-                row = T[row_a + b]
-                for r in range(L):
-                    acc[r] += wab * row[r]
+            w0, w1, w2, w3 = wa * W[j, 0], wa * W[j, 1], wa * W[j, 2], wa * W[j, 3]
+            r0, r1, r2, r3 = T[row_a], T[row_a + 1], T[row_a + 2], T[row_a + 3]
+            for r in range(L):
+                acc[r] += w0 * r0[r] + w1 * r1[r] + w2 * r2[r] + w3 * r3[r]
     K = QF.shape[1]
     r = 0
     for c in range(3):
@@ -177,19 +177,16 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
         if ns == 0:
             continue
         # PT block of variable i: (nodes_i, 6, ns), rows Mp xyz then Jp[:, i] xyz
-        blk = ptoff[i]
-        for a in range(4):
-            wa = W[i, a]
-            o = blk + (J0[i] + a) * 6 * ns
-            for c in range(3):
-                for s in range(ns):
-                    j = pidx[s0 + s]
-                    if a == 0:
-                        Mp[c, j] = wa * PT[o + c * ns + s]
-                        Jp[c, i, j] = wa * PT[o + (3 + c) * ns + s]
-                    else:
-                        Mp[c, j] += wa * PT[o + c * ns + s]
-                        Jp[c, i, j] += wa * PT[o + (3 + c) * ns + s]
+        o0 = ptoff[i] + J0[i] * 6 * ns
+        o1, o2, o3 = o0 + 6 * ns, o0 + 12 * ns, o0 + 18 * ns
+        w0, w1, w2, w3 = W[i, 0], W[i, 1], W[i, 2], W[i, 3]
+        for c in range(3):
+            for s in range(ns):
+                e = c * ns + s
+                f = (3 + c) * ns + s
+                j = pidx[s0 + s]
+                Mp[c, j] = w0 * PT[o0 + e] + w1 * PT[o1 + e] + w2 * PT[o2 + e] + w3 * PT[o3 + e]
+                Jp[c, i, j] = w0 * PT[o0 + f] + w1 * PT[o1 + f] + w2 * PT[o2 + f] + w3 * PT[o3 + f]
 
 
 @njit(cache=True)

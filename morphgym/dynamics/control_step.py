@@ -15,7 +15,8 @@ from numba import njit, prange
 
 from morphgym.aero.table import packed_size, table_basis_into, table_workspace
 from morphgym.dynamics.actuators import pdot_into
-from morphgym.dynamics.fast import FastPath, _checked_step, _mid_into, workspace
+from morphgym.dynamics.eom import eom_diag
+from morphgym.dynamics.fast import FastPath, _checked_step, _mid_into, rhs_into, workspace
 
 
 @njit(cache=True)
@@ -53,6 +54,54 @@ def table_steps(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, ca
         if c == 4:
             return 4, j + 1
     return 0, n_sub
+
+
+@njit(cache=True)
+def table_diag_into(y, qc, thr, act, thrust, mass, tab, rho, aero, env, cache, bufs, out):
+    """The diagnostics of state y from the table's basis at y's own shape: out (10, 3)
+    rows M1..M4, F1..F4 (N m, N, body axes), F_aero_b (N), M_aero_b (N m).
+
+    The basis is left in aero and marked as that of y's shape, so that a held shape's
+    next step reuses it (:func:`table_steps`)."""
+    n = qc.shape[0]
+    QF, QM, Jp, cA, Mp, on = aero
+    ws, ks, y_new, tws, qmid, last, pd = bufs
+    if on:
+        q = y[13 : 13 + n]
+        same = last[n] == 1.0
+        for i in range(n):
+            if q[i] != last[i]:
+                same = False
+        if not same:
+            for i in range(n):
+                qmid[i] = q[i]
+            table_basis_into(qmid, rho, tab, QF, QM, Jp, Mp, tws)
+            for i in range(n):
+                last[i] = q[i]
+            last[n] = 1.0
+    ydot = ks[0]
+    rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot)
+    pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
+    d = eom_diag(mass[9], Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10], y[10:13],
+                 ydot[7:10], ydot[10:13])  # fmt: skip
+    for r in range(8):
+        for a in range(3):
+            out[r, a] = d[r, a]
+    for a in range(3):
+        out[8, a] = loads[0, a]
+        out[9, a] = loads[1, a]
+
+
+@njit(cache=True)
+def table_steps_diag(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, cache, envl,
+                     bufs, diag_on, out):  # fmt: skip
+    """:func:`table_steps`, then (diag_on, and y finite) :func:`table_diag_into` at the
+    state reached: one compiled call for the env's control step."""
+    code, done = table_steps(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
+                             cache, envl, bufs)  # fmt: skip
+    if diag_on:
+        table_diag_into(y, qc, thr, act, thrust, mass, tab, rho, aero, env, cache, bufs, out)
+    return code, done
 
 
 def step_buffers(n, L, ny, K):
@@ -109,6 +158,15 @@ class TableStepper:
         ny = 14 + 2 * self.n
         self.bufs = step_buffers(self.n, fp.mass[4].shape[0], ny, K)
 
+    def step_diag(self, y, qc, thr, n_sub, out, diag_on=True):
+        """:meth:`step` and, with ``diag_on``, the diagnostics at the state reached into
+        out (10, 3) (:func:`table_diag_into`); returns (code, steps done)."""
+        fp = self.fp
+        return table_steps_diag(
+            y, qc, float(thr), self.h, int(n_sub), fp.act, fp.thrust, fp.mass, self.tab,
+            self.rho, self.aero, fp.env, fp.cache, fp.envl, self.bufs, bool(diag_on), out,
+        )  # fmt: skip
+
     def step(self, y, qc, thr, n_sub, h=None):
         """Advance y (ny,) in place by n_sub RK4 steps of h (default: the Simulator's
         dt); returns (code, steps done)."""
@@ -122,9 +180,10 @@ class TableStepper:
 
 @njit(cache=True, parallel=True)
 def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on, env, envl,
-                      B, codes, done):  # fmt: skip
-    """:func:`table_steps` for N aircraft at once (rows of Y (N, ny), QC (N, n), THR
-    (N,)), in parallel over the rows; codes, done (N,) int64 receive each row's result.
+                      B, codes, done, diag_on, D):  # fmt: skip
+    """:func:`table_steps_diag` for N aircraft at once (rows of Y (N, ny), QC (N, n), THR
+    (N,)), in parallel over the rows; codes, done (N,) int64 receive each row's result,
+    D (N, 10, 3) its diagnostics (diag_on).
 
     B = :func:`batch_buffers` (every row has its own aero, mass cache and scratch,
     so a row's arithmetic is exactly that of a single :class:`TableStepper`)."""
@@ -135,8 +194,8 @@ def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on,
         cache = (qcc[k], X[k], dX[k], HX[k], Jo[k], dJ[k], HJ[k], valid[k])
         ws = (pd0[k], vec[k], Jdot[k], C[k], x[k], loads[k], Vl[k], Al[k], need[k])
         bufs = (ws, ks[k], yn[k], (W[k], J0[k], acc[k]), qmid[k], last[k], pd[k])
-        c, d = table_steps(Y[k], QC[k], THR[k], h, n_sub, act, thrust, mass, tab, rho, aero,
-                           env, cache, envl, bufs)  # fmt: skip
+        c, d = table_steps_diag(Y[k], QC[k], THR[k], h, n_sub, act, thrust, mass, tab, rho,
+                                aero, env, cache, envl, bufs, diag_on, D[k])  # fmt: skip
         codes[k] = c
         done[k] = d
 
@@ -179,14 +238,17 @@ class BatchTableStepper:
         )
         self.codes = np.zeros(self.N, dtype=np.int64)
         self.done = np.zeros(self.N, dtype=np.int64)
+        self.diag = np.zeros((self.N, 10, 3))
 
-    def step(self, Y, QC, THR, n_sub):
-        """Advance the rows of Y (N, ny) in place; returns (codes, steps done) (N,)."""
+    def step(self, Y, QC, THR, n_sub, diag_on=False):
+        """Advance the rows of Y (N, ny) in place; returns (codes, steps done) (N,).
+        With ``diag_on``, :attr:`diag` (N, 10, 3) receives each row's diagnostics
+        (:func:`table_diag_into`)."""
         s = self.single
         fp = s.fp
         table_steps_batch(
             Y, QC, THR, s.h, int(n_sub), fp.act, fp.thrust, fp.mass, s.tab, s.rho, s.aero[3],
-            True, fp.env, fp.envl, self.B, self.codes, self.done,
+            True, fp.env, fp.envl, self.B, self.codes, self.done, bool(diag_on), self.diag,
         )  # fmt: skip
         return self.codes, self.done
 

@@ -26,7 +26,7 @@ from numba import njit
 from morphgym.aero.basis import basis_loads_into, direct_basis
 from morphgym.dynamics.actuators import hard_stops, pdot_into
 from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
-from morphgym.dynamics.mass import lumps_analytic_derivatives_of, lumps_rates
+from morphgym.dynamics.mass import body_mass_rates
 
 
 @njit(cache=True)
@@ -57,7 +57,9 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     mass = (parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model)
     (delta 0: the analytic derivatives used here, also by the hard stops);
     aero = (QF, QM, Jp, cA, Mp, on); env = (g_e, wind_e, gravity_on, thrust_on);
-    cache = (q_cached (n,), X, dX, HX, Jo, dJ, HJ, valid (1 + n,)) updated in place;
+    cache = (q_cached (n,), X, dX, HX, Jo, dJ, HJ, valid (1 + n,)): X and Jo receive the
+    lump positions and the inertia about O (the rest is no longer read: the body-level
+    sums of :func:`~morphgym.dynamics.mass.body_mass_rates` need no derivative tables);
     ws = :func:`workspace` (its arrays hold this evaluation's intermediate results).
     Returns J (3, 3), the inertia about O used. No heap allocation: this runs at
     every stage of every step.
@@ -87,42 +89,11 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     if model == 2:
         J = J_ref
     else:
-        # valid[0]: X and Jo are those of q_c; valid[1 + i]: so are the q_i derivatives
-        same = valid[0] == 1.0
-        if same:
-            for i in range(n):
-                if q[i] != q_c[i]:
-                    same = False
-                    break
-        moving = False
-        missing = not same
-        for i in range(n):
-            need[i] = 1 if (p[i] != 0.0 or pdot[i] != 0.0) else 0
-            if need[i] == 1:
-                moving = True
-                if valid[1 + i] != 1.0:
-                    missing = True
-        if missing:
-            # analytic (twist) derivatives: one pose instead of the 1 + 2n of central
-            # differences (docs/design.md section 9, item 3)
-            lumps_analytic_derivatives_of(
-                parent, axis, hinge, gains, X0, body, m, q, coupled, need, X, dX, HX, Jo, dJ, HJ
-            )
-            for i in range(n):
-                q_c[i] = q[i]
-                valid[1 + i] = float(need[i])
-            valid[0] = 1.0
-        if model == 0:
-            if moving:
-                lumps_rates(X, dX, HX, dJ, m, p, pdot, Vl, Al, vec, Jdot)
-            else:  # a held shape has no morphing rates: d is all that is left
-                for k in range(X.shape[0]):
-                    for a in range(3):
-                        vec[0, a] += m[k] * X[k, a]
-                for a in range(3):
-                    vec[0, a] /= m_tot
-        elif moving:  # inertia_only: Jdot only (CM held at O, no h_rel terms)
-            lumps_rates(X, dX, HX, dJ, m, p, pdot, Vl, Al, vec, Jdot)
+        # body-level sums (docs/design.md section 9, item 3): the lumps' derivative
+        # tables would cost ten times as much and a moving shape needs them anew at
+        # every stage
+        body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, vec, Jdot)
+        if model == 1:  # inertia_only: Jdot only (CM held at O, no h_rel terms)
             for r in range(5):
                 for a in range(3):
                     vec[r, a] = 0.0

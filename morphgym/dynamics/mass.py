@@ -560,6 +560,169 @@ def lumps_rates(X, dX, HX, dJ, m, p, pdot, V, A, vec, Jdot):
 
 
 @njit(cache=True)
+def body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, vec, Jdot):
+    """Eqs. 24, 26-27, 29-31 summed body by body: the outputs of
+    :func:`lumps_analytic_derivatives_of` followed by :func:`lumps_rates`, exactly
+    (up to round-off), at a cost that grows with the bodies, not with lumps x
+    variables^2.
+
+    Every point of body k moves with the rigid field ``v(x) = W_k x x + c_k`` and
+    accelerates with ``a(x) = A_k x x + W_k x v(x) + a_k``. A joint j (parent body
+    b, child k, world axis e and hinge h riding on b, angle rate
+    ``thd = sum_v g_jv p_v``, angle acceleration ``thdd = sum_v g_jv pdot_v``) adds
+
+        W_k = W_b + thd e,            c_k = c_b - thd e x h,
+        A_k = A_b + thdd e + thd W_b x e,
+        a_k = a_b - thdd e x h - thd ((W_b x e) x h + e x (W_b x h + c_b)),
+
+    the body-level form of the twist derivatives of
+    :func:`lumps_analytic_derivatives_of`. With a body's mass M_k, first moment
+    S_k = sum m x and second moment E_k = sum m x x^T (about O, current pose) and
+    J_k = tr(E_k) I - E_k, the lump sums close in form:
+    ``sum m v = W x S + M c``, ``sum m a = A x S + W x (W x S) + M (W x c + a)``,
+    ``h_rel = sum J W + S x c``, ``hdot_rel = sum J A + (E W) x W + S x (W x c + a)``
+    and ``Edot = Y + Y^T`` with ``Y = [W]x E + c S^T``.
+
+    Fills X (L, 3) lump positions, Jo (3, 3) the inertia about O, vec (5, 3) rows
+    d = r_cm, dd, ddd, h_rel, hdot_rel and Jdot (3, 3), as :func:`lumps_rates`.
+    """
+    nb = parent.shape[0] + 1
+    n = q.shape[0]
+    R = np.empty((nb, 3, 3))
+    t = np.empty((nb, 3))
+    # per body: rows 0 W, 1 c, 2 A, 3 a (fields), 4 S (first moment); E (second moment)
+    B = np.zeros((nb, 5, 3))
+    E = np.zeros((nb, 3, 3))
+    Mb = np.zeros(nb)
+    body_poses(parent, axis, hinge, gains, q, R, t)
+    transform_points(X0, body, R, t, X)
+    for i in range(X0.shape[0]):
+        k = body[i]
+        mi = m[i]
+        x0, x1, x2 = X[i, 0], X[i, 1], X[i, 2]
+        Mb[k] += mi
+        B[k, 4, 0] += mi * x0
+        B[k, 4, 1] += mi * x1
+        B[k, 4, 2] += mi * x2
+        E[k, 0, 0] += mi * x0 * x0
+        E[k, 1, 1] += mi * x1 * x1
+        E[k, 2, 2] += mi * x2 * x2
+        E[k, 0, 1] += mi * x0 * x1
+        E[k, 0, 2] += mi * x0 * x2
+        E[k, 1, 2] += mi * x1 * x2
+    for j in range(parent.shape[0]):
+        b = parent[j]
+        k = j + 1
+        thd = 0.0
+        thdd = 0.0
+        for v in range(n):
+            thd += gains[j, v] * p[v]
+            thdd += gains[j, v] * pdot[v]
+        e0 = R[b, 0, 0] * axis[j, 0] + R[b, 0, 1] * axis[j, 1] + R[b, 0, 2] * axis[j, 2]
+        e1 = R[b, 1, 0] * axis[j, 0] + R[b, 1, 1] * axis[j, 1] + R[b, 1, 2] * axis[j, 2]
+        e2 = R[b, 2, 0] * axis[j, 0] + R[b, 2, 1] * axis[j, 1] + R[b, 2, 2] * axis[j, 2]
+        h0 = R[b, 0, 0] * hinge[j, 0] + R[b, 0, 1] * hinge[j, 1] + R[b, 0, 2] * hinge[j, 2]
+        h1 = R[b, 1, 0] * hinge[j, 0] + R[b, 1, 1] * hinge[j, 1] + R[b, 1, 2] * hinge[j, 2]
+        h2 = R[b, 2, 0] * hinge[j, 0] + R[b, 2, 1] * hinge[j, 1] + R[b, 2, 2] * hinge[j, 2]
+        h0 += t[b, 0]
+        h1 += t[b, 1]
+        h2 += t[b, 2]
+        w0, w1, w2 = B[b, 0, 0], B[b, 0, 1], B[b, 0, 2]
+        c0, c1, c2 = B[b, 1, 0], B[b, 1, 1], B[b, 1, 2]
+        # e x h, W_b x e, W_b x h + c_b
+        x0, x1, x2 = e1 * h2 - e2 * h1, e2 * h0 - e0 * h2, e0 * h1 - e1 * h0
+        de0, de1, de2 = w1 * e2 - w2 * e1, w2 * e0 - w0 * e2, w0 * e1 - w1 * e0
+        dh0 = w1 * h2 - w2 * h1 + c0
+        dh1 = w2 * h0 - w0 * h2 + c1
+        dh2 = w0 * h1 - w1 * h0 + c2
+        s0 = de1 * h2 - de2 * h1 + e1 * dh2 - e2 * dh1
+        s1 = de2 * h0 - de0 * h2 + e2 * dh0 - e0 * dh2
+        s2 = de0 * h1 - de1 * h0 + e0 * dh1 - e1 * dh0
+        B[k, 0, 0] = w0 + thd * e0
+        B[k, 0, 1] = w1 + thd * e1
+        B[k, 0, 2] = w2 + thd * e2
+        B[k, 1, 0] = c0 - thd * x0
+        B[k, 1, 1] = c1 - thd * x1
+        B[k, 1, 2] = c2 - thd * x2
+        B[k, 2, 0] = B[b, 2, 0] + thdd * e0 + thd * de0
+        B[k, 2, 1] = B[b, 2, 1] + thdd * e1 + thd * de1
+        B[k, 2, 2] = B[b, 2, 2] + thdd * e2 + thd * de2
+        B[k, 3, 0] = B[b, 3, 0] - thdd * x0 - thd * s0
+        B[k, 3, 1] = B[b, 3, 1] - thdd * x1 - thd * s1
+        B[k, 3, 2] = B[b, 3, 2] - thdd * x2 - thd * s2
+    for r in range(5):
+        for a in range(3):
+            vec[r, a] = 0.0
+    for a in range(3):
+        for c in range(3):
+            Jo[a, c] = 0.0
+            Jdot[a, c] = 0.0
+    mt = 0.0
+    for k in range(nb):
+        E[k, 1, 0] = E[k, 0, 1]
+        E[k, 2, 0] = E[k, 0, 2]
+        E[k, 2, 1] = E[k, 1, 2]
+        tr = E[k, 0, 0] + E[k, 1, 1] + E[k, 2, 2]
+        M = Mb[k]
+        mt += M
+        w0, w1, w2 = B[k, 0, 0], B[k, 0, 1], B[k, 0, 2]
+        c0, c1, c2 = B[k, 1, 0], B[k, 1, 1], B[k, 1, 2]
+        A0, A1, A2 = B[k, 2, 0], B[k, 2, 1], B[k, 2, 2]
+        S0, S1, S2 = B[k, 4, 0], B[k, 4, 1], B[k, 4, 2]
+        # W x c + a (the field's acceleration at O, less A x O = 0)
+        g0 = w1 * c2 - w2 * c1 + B[k, 3, 0]
+        g1 = w2 * c0 - w0 * c2 + B[k, 3, 1]
+        g2 = w0 * c1 - w1 * c0 + B[k, 3, 2]
+        WS0, WS1, WS2 = w1 * S2 - w2 * S1, w2 * S0 - w0 * S2, w0 * S1 - w1 * S0
+        vec[0, 0] += S0
+        vec[0, 1] += S1
+        vec[0, 2] += S2
+        vec[1, 0] += WS0 + M * c0
+        vec[1, 1] += WS1 + M * c1
+        vec[1, 2] += WS2 + M * c2
+        vec[2, 0] += A1 * S2 - A2 * S1 + w1 * WS2 - w2 * WS1 + M * g0
+        vec[2, 1] += A2 * S0 - A0 * S2 + w2 * WS0 - w0 * WS2 + M * g1
+        vec[2, 2] += A0 * S1 - A1 * S0 + w0 * WS1 - w1 * WS0 + M * g2
+        Ew0 = E[k, 0, 0] * w0 + E[k, 0, 1] * w1 + E[k, 0, 2] * w2
+        Ew1 = E[k, 1, 0] * w0 + E[k, 1, 1] * w1 + E[k, 1, 2] * w2
+        Ew2 = E[k, 2, 0] * w0 + E[k, 2, 1] * w1 + E[k, 2, 2] * w2
+        EA0 = E[k, 0, 0] * A0 + E[k, 0, 1] * A1 + E[k, 0, 2] * A2
+        EA1 = E[k, 1, 0] * A0 + E[k, 1, 1] * A1 + E[k, 1, 2] * A2
+        EA2 = E[k, 2, 0] * A0 + E[k, 2, 1] * A1 + E[k, 2, 2] * A2
+        # J W = tr W - E W
+        vec[3, 0] += tr * w0 - Ew0 + S1 * c2 - S2 * c1
+        vec[3, 1] += tr * w1 - Ew1 + S2 * c0 - S0 * c2
+        vec[3, 2] += tr * w2 - Ew2 + S0 * c1 - S1 * c0
+        vec[4, 0] += tr * A0 - EA0 + Ew1 * w2 - Ew2 * w1 + S1 * g2 - S2 * g1
+        vec[4, 1] += tr * A1 - EA1 + Ew2 * w0 - Ew0 * w2 + S2 * g0 - S0 * g2
+        vec[4, 2] += tr * A2 - EA2 + Ew0 * w1 - Ew1 * w0 + S0 * g1 - S1 * g0
+        for a in range(3):
+            for c in range(3):
+                Jo[a, c] -= E[k, a, c]
+            Jo[a, a] += tr
+        # Y = [W]x E + c S^T; Edot = Y + Y^T
+        ws = (w0, w1, w2)
+        cs = (c0, c1, c2)
+        Ss = (S0, S1, S2)
+        trd = 0.0
+        for a in range(3):
+            a1 = (a + 1) % 3
+            a2 = (a + 2) % 3
+            for c in range(3):
+                y_ac = ws[a1] * E[k, a2, c] - ws[a2] * E[k, a1, c] + cs[a] * Ss[c]
+                Jdot[a, c] -= y_ac
+                Jdot[c, a] -= y_ac
+                if a == c:
+                    trd += 2.0 * y_ac
+        for a in range(3):
+            Jdot[a, a] += trd
+    for a in range(3):
+        vec[0, a] /= mt
+        vec[1, a] /= mt
+        vec[2, a] /= mt
+
+
+@njit(cache=True)
 def _all_finite(x):
     for i in range(x.shape[0]):
         if not np.isfinite(x[i]):

@@ -545,25 +545,78 @@ class MorphingGullWingEnv(gym.Env):
         self._aux = np.zeros(len(K.AUX))
         self._terms = np.zeros(len(REWARD_TERMS))
         self._renderer = None
-        self._state = None
+        self._y = None  # the state vector (layout of morphgym.dynamics.eom.Layout)
+        self._st = None  # the State of _y, built when asked for
+        self._stepper = None
+        self._diag = np.zeros((10, 3))
         self._k = 0
 
     # ------------------------------------------------------------------ physics
+    @property
+    def _state(self):
+        """The current :class:`~morphgym.State` (None before reset)."""
+        if self._st is None and self._y is not None:
+            from morphgym.sim import State
+
+            y, n = self._y, self.n
+            self._st = State(
+                self._t, y[0:3].copy(), y[3:7].copy(), y[7:10].copy(), y[10:13].copy(),
+                y[13 : 13 + n].copy(), y[13 + n : 13 + 2 * n].copy(), float(y[13 + 2 * n]),
+                self._st_cmd[:n].copy(), float(self._st_cmd[n]),
+            )  # fmt: skip
+        return self._st
+
+    @_state.setter
+    def _state(self, st):
+        self._st = st
+        if st is None:
+            self._y = None
+            return
+        self._y = st.vector().copy()
+        self._t = float(st.t)
+        self._st_cmd = np.append(np.asarray(st.q_cmd, float), float(st.throttle))
+
     def _make_sim(self, ac, omega):
+        from morphgym.dynamics.control_step import TableFastPath
         from morphgym.sim import Simulator
 
-        return Simulator(
+        sim = Simulator(
             ac, model=self.model, integrator=self.integrator, rtol=self.rtol,
             dt=self.dt / self.substeps, mesh=self.mesh, wind_e=tuple(self.wind_e),
             actuator_omega=omega,
         )  # fmt: skip
+        # the compiled control step (tabulated aero): the env calls it directly, without
+        # sim.step's State objects and checks (they cost five times the physics)
+        self._stepper = sim.fast.stepper if isinstance(sim.fast, TableFastPath) else None
+        if self._stepper is not None:
+            sim.fast.set_envelope(sim.envelope)
+        return sim
 
     def _advance(self, cmd: np.ndarray):
-        """The physics of one control step: commands held for dt. Returns (state, status).
+        """The physics of one control step: commands held for dt, from ``self._y`` at
+        ``self._t``. Returns (y, t, status, diagnostics (10, 3) or None).
 
-        One call, so that a compiled control step can replace it."""
-        st = self.sim.step(self._state, cmd, self.dt)
-        return st, self.sim.last_result.status
+        One call, so that the batched env can hand in its result instead."""
+        stp = self._stepper
+        if stp is None or stp.sim is not self.sim:
+            st = self.sim.step(self._state, cmd, self.dt)
+            return st.vector(), st.t, self.sim.last_result.status, None
+        n = self.n
+        y = self._y.copy()
+        code, done = stp.step_diag(y, cmd[:n], cmd[n], self.substeps, self._diag,
+                                   self.step_diagnostics)  # fmt: skip
+        return (y, *self._step_outcome(code, done, y), self._diag)
+
+    def _step_outcome(self, code, done, y):
+        """(t, status) after the compiled step returned (code, steps done) with y, as
+        sim.step would report them."""
+        t = self._t + self.dt if done == self.substeps else self._t + done * self._stepper.h
+        if code == 0:
+            return t, "ok"
+        if code == 3:
+            return t, "diverged: non-finite state"
+        why = self.sim._stop_reason(t, y)
+        return t, f"stopped: {why or f'left envelope at t={t:.4f} s'}"
 
     def _trim(self, airspeed: float):
         from morphgym.analysis.trim import trim
@@ -721,7 +774,7 @@ class MorphingGullWingEnv(gym.Env):
         return obs, info
 
     def step(self, action):
-        if self._state is None:
+        if self._y is None:
             raise RuntimeError("step() before reset()")
         a, cmd, da_sq = self._command(action)
         n = self.n
@@ -730,17 +783,19 @@ class MorphingGullWingEnv(gym.Env):
         wind = self._wind  # held over the step (sampled at its start)
         if self.turb is not None:
             set_wind(self.sim, wind)
-        st, status = self._advance(cmd)
-        self._state = st
+        y, t_abs, status, diag = self._advance(cmd)
+        self._y = y
+        self._t = t_abs
+        self._st_cmd = cmd
+        self._st = None
         self._k += 1
-        t = st.t - self._t0
-        y = st.vector()
+        t = t_abs - self._t0
         if self.turb is not None:
-            qt = st.quat_eb
+            qt = y[3:7]
             yaw = math.atan2(2 * (qt[1] * qt[2] + qt[0] * qt[3]),
                              1 - 2 * (qt[2] * qt[2] + qt[3] * qt[3]))  # fmt: skip
             self._wind = self._wind_now(yaw)
-        self._record(y, q_cmd, thr, self._wind, st.t)
+        self._record(y, q_cmd, thr, self._wind, t_abs)
         psi_ref, r_ref = self.profile.at(t)
         par = self._par
         par[K.P_PSIREF] = psi_ref
@@ -794,9 +849,14 @@ class MorphingGullWingEnv(gym.Env):
             info["termination_detail"] = detail
             self._termination = (term, detail)
         if self.step_diagnostics:
-            d = self._diagnostics(y, q_cmd, thr)
-            for k in ("M1", "M2", "M3", "M4", "F1", "F2", "F3", "F4", "F_aero_b", "M_aero_b"):
-                info[k] = d[k]
+            if diag is not None:
+                D = diag.copy()  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
+                for i, k in enumerate(DIAG_KEYS):
+                    info[k] = D[i]
+            else:
+                d = self._diagnostics(y, q_cmd, thr)
+                for k in DIAG_KEYS:
+                    info[k] = d[k]
         if terminated or truncated:
             info["is_success"] = bool(
                 not terminated and self._in_tol * self.dt >= self.success_hold_s - 1e-9
@@ -961,7 +1021,7 @@ class MorphingGullWingEnv(gym.Env):
     def history(self):
         """The episode so far as a :class:`~morphgym.History` (one output per control
         step; M1-M4, F1-F4 and the loads from the exact lattice at each state)."""
-        if self._state is None:
+        if self._y is None:
             raise RuntimeError("history() before reset()")
         sim = self.sim
         outs = []
@@ -988,7 +1048,7 @@ class MorphingGullWingEnv(gym.Env):
                 "render_mode='rgb_array' or 'human'"
             )
             return None
-        if self._state is None:
+        if self._y is None:
             raise RuntimeError("render() before reset()")
         if self._renderer is None:
             from morphgym.envs.rendering import Renderer
@@ -1005,6 +1065,9 @@ class MorphingGullWingEnv(gym.Env):
         d = self.__dict__.copy()
         d["_renderer"] = None  # a matplotlib figure; rebuilt on the next render()
         return d
+
+
+DIAG_KEYS = ("M1", "M2", "M3", "M4", "F1", "F2", "F3", "F4", "F_aero_b", "M_aero_b")
 
 
 def _dcm(quat) -> np.ndarray:

@@ -23,8 +23,6 @@ gymnasium's vector format: per key an array over the envs and a boolean mask
 Limits: ``integrator="rk4"`` on the default table aero, box observations, one
 wind for all (no turbulence) and no per-episode mass, inertia or actuator
 randomisation (all envs share one Simulator); other settings raise ValueError.
-A sub-env whose shape sits still on its command goes through its own
-``sim.step`` (the held-shape path), so that it too is the single env's step.
 The stable-baselines3 adapter is :class:`morphgym.envs.vector_sb3.SB3VecEnv`.
 """
 
@@ -109,6 +107,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         key = (None, None, e0.actuator_omega)
         for i, e in enumerate(self.envs):
             e.sim = sim
+            e._stepper = sim.fast.stepper
             e._sim_key = key
             e._advance = self._advance_of(i, e)
         self.sim = sim
@@ -138,62 +137,38 @@ class MorphingGullWingVectorEnv(VectorEnv):
         def advance(cmd):
             res = self._pending[i]
             self._pending[i] = None
-            if res is None:  # not prepared (held shape, or a direct env.step): its own step
+            if res is None:  # not prepared (a direct env.step): its own step
                 return MorphingGullWingEnv._advance(env, cmd)
             return res
 
         return advance
 
     def _batch(self, rows, actions):
-        """Run the compiled batch for ``rows`` and leave each row's (State, status)."""
-        from morphgym.sim import _command_fn
-
-        sim = self.sim
-        fast = sim.fast
+        """Run the compiled batch for ``rows`` and leave each row's physics result."""
+        if not rows:
+            return
         n = self.envs[0].n
-        batched = []
         for i in rows:
             e = self.envs[i]
             _, cmd, _ = e._command(actions[i])  # raises ValueError on a bad action
-            st = e._state
-            y = st.vector()
-            qc = cmd[:n]
-            if fast.held(y, qc):
-                continue  # the held-shape path of sim.step (run in env.step)
-            self._Y[i] = y
-            self._QC[i] = qc
+            self._Y[i] = e._y
+            self._QC[i] = cmd[:n]
             self._THR[i] = cmd[n]
-            batched.append((i, cmd, st))
-        if not batched:
-            return
         # rows not stepped here keep a valid copy of a stepped row (their result is unused)
-        j = batched[0][0]
-        stepped = {b[0] for b in batched}
+        j = rows[0]
+        stepped = set(rows)
         for i in range(self.num_envs):
             if i not in stepped:
                 self._Y[i] = self._Y[j]
                 self._QC[i] = self._QC[j]
                 self._THR[i] = self._THR[j]
-        codes, done = self.stepper.step(self._Y, self._QC, self._THR, self.n_sub)
-        h = self.stepper.single.h
-        for i, cmd, st in batched:
+        diag_on = self.envs[0].step_diagnostics
+        codes, done = self.stepper.step(self._Y, self._QC, self._THR, self.n_sub, diag_on)
+        for i in rows:
             e = self.envs[i]
             y = self._Y[i].copy()
-            c, d = int(codes[i]), int(done[i])
-            # sim._run_fast's bookkeeping for one interval (commands held over it)
-            t = st.t + e.dt if d == self.n_sub else st.t + d * h
-            status = "ok"
-            if c == 3:
-                status = "diverged: non-finite state"
-            else:
-                why = sim._stop_reason(t, y)
-                if c == 4 or why:
-                    status = f"stopped: {why or f'left envelope at t={t:.4f} s'}"
-            cmd_fn = _command_fn(sim.ac, cmd)
-            new = sim._state_from(
-                t, y, st, cmd_fn, np.asarray(st.q_cmd, float).copy(), float(st.throttle)
-            )
-            self._pending[i] = (new, status)
+            t, status = e._step_outcome(int(codes[i]), int(done[i]), y)
+            self._pending[i] = (y, t, status, self.stepper.diag[i])
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed=None, options=None):

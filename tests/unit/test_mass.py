@@ -417,3 +417,57 @@ def test_bad_input(gull, model):
         MassModel(gull, delta=0.0)
     with pytest.raises(ValueError, match="^delta="):
         MassModel(gull, delta=float("nan"))
+
+
+# ------------------------------------------ (g) body-level sums of the compiled path
+def _body_rates(mm, q, p, pdot):
+    from morphgym.dynamics.mass import body_mass_rates
+
+    X = np.empty_like(mm.X0)
+    Jo, vec, Jdot = np.empty((3, 3)), np.empty((5, 3)), np.empty((3, 3))
+    body_mass_rates(mm._parent, mm._axis, mm._hinge, mm._gains, mm.X0, mm.body, mm.m,
+                    np.asarray(q, float), np.asarray(p, float), np.asarray(pdot, float), X, Jo,
+                    vec, Jdot)  # fmt: skip
+    return X, Jo, vec, Jdot
+
+
+@pytest.mark.parametrize("tree", ["gull", 3, 13])
+def test_body_mass_rates_equal_lump_sums(gull, tree):
+    """body_mass_rates (the compiled RK4 path's mass terms, summed body by body from
+    rigid velocity and acceleration fields) against the lump-by-lump analytic sums of
+    MassModel.evaluate, on the gull wing (one variable per body) and on a coupled
+    random tree (every pair of variables moves some body: the mixed terms), at random
+    shapes, rates and accelerations, some rates exactly zero."""
+    ac = gull if tree == "gull" else random_tree(tree)
+    mm = MassModel(ac, mode="analytic")
+    rng = np.random.default_rng(41)
+    n = ac.n_morph
+    lo, hi = np.asarray(ac.q_lower), np.asarray(ac.q_upper)
+    for k in range(40):
+        q = rng.uniform(lo, hi) if tree == "gull" else rng.uniform(-1.0, 1.0, n)
+        p = rng.normal(0.0, 2.0, n)
+        pdot = rng.normal(0.0, 30.0, n)
+        if k % 4 == 0:
+            p[rng.integers(n)] = 0.0
+        s = mm.evaluate(q, p, pdot)
+        X, Jo, vec, Jdot = _body_rates(mm, q, p, pdot)
+        np.testing.assert_allclose(X, s.X, rtol=0, atol=1e-14)
+        for got, want in ((Jo, s.J), (Jdot, s.Jdot), (vec[0], s.d), (vec[1], s.dd),
+                          (vec[2], s.ddd), (vec[3], s.h_rel), (vec[4], s.hdot_rel)):  # fmt: skip
+            assert np.abs(got - want).max() <= 1e-12 * max(np.abs(want).max(), 1e-6)
+
+
+def test_body_mass_rates_vs_time_differences(gull):
+    """Independent of the lump kernels: along a smooth morph history, the body-level
+    rates equal central time differences of the body-level positions (d, J, h_rel)."""
+    mm = MassModel(gull, mode="analytic")
+    qpa = history(gull)
+    h = 1e-4
+    for t in (0.2, 0.9):
+        _, J, vec, Jdot = _body_rates(mm, *qpa(t))
+        (_, Jp, vp, _), (_, Jm, vm, _) = (_body_rates(mm, *qpa(t + s)) for s in (h, -h))
+        assert np.abs(vec[1]).max() > 1e-4 and np.abs(vec[4]).max() > 0.01
+        np.testing.assert_allclose(vec[1], (vp[0] - vm[0]) / (2 * h), rtol=0, atol=1e-8)
+        np.testing.assert_allclose(vec[2], (vp[1] - vm[1]) / (2 * h), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(Jdot, (Jp - Jm) / (2 * h), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(vec[4], (vp[3] - vm[3]) / (2 * h), rtol=0, atol=1e-6)
