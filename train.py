@@ -168,7 +168,10 @@ def train_sb3(args) -> str:
     venv = make_vec_env(
         args.n_envs, env_kwargs, args.seed, args.vec, os.path.join(run, "monitor"), args.env, scale
     )
-    eval_env = make_vec_env(1, env_kwargs, args.seed + 10_000, "dummy", None, args.env, scale)
+    # the evaluation env is wrapped as the training env (SB3 syncs VecNormalize down matching
+    # wrapper chains): the batched adapter for a batched run, else a DummyVecEnv
+    eval_vec = "batched" if args.vec == "batched" else "dummy"
+    eval_env = make_vec_env(1, env_kwargs, args.seed + 10_000, eval_vec, None, args.env, scale)
     resumed = latest_checkpoint(run) if args.resume else None
     if args.resume and resumed is None:
         raise ValueError(f"--resume {args.resume!r}: no checkpoint or model.zip in it")

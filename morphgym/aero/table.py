@@ -454,13 +454,18 @@ class AeroTable:
     Attributes:
         nodes: list of (m_i,) node sets per morph variable, rad.
         anchor: (n,) reference shape of the cut expansion, rad.
-        arrays: the flat arrays :func:`table_basis_into` takes.
+        arrays: the flat arrays :func:`table_basis_into` takes (the pair tables T
+            in float32, accumulated in float64).
         cA1: (P,) parasite 0.5 cd0 A at rho = 1 (multiply by rho).
         meta: build facts (bases built, build time s, grid errors, key).
     """
 
     def __init__(self, arrays, cA1, anchor, K, meta):
-        self.arrays = arrays
+        # the pair tables in float32: their evaluation streams ~100 rows of them per
+        # call, and single precision (relative rounding 6e-8) is far below the
+        # interpolation error (~3e-4) while it halves the bytes read
+        T = np.ascontiguousarray(arrays[2], dtype=np.float32)
+        self.arrays = arrays = (*arrays[:2], T, *arrays[3:])
         self.cA1 = cA1
         self.anchor = anchor
         self.K = K

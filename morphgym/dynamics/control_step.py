@@ -284,7 +284,8 @@ class TableFastPath(FastPath):
 
 
 _EMPTY_TAB = (
-    np.zeros(4), np.zeros(2, dtype=np.int64), np.zeros((0, 1)), np.zeros((0, 2), dtype=np.int64),
+    np.zeros(4), np.zeros(2, dtype=np.int64), np.zeros((0, 1), dtype=np.float32),
+    np.zeros((0, 2), dtype=np.int64),
     np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64),
     np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((3, 0)),
 )  # fmt: skip

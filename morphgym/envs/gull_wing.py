@@ -14,7 +14,6 @@ from morphgym.envs.tasks import (
     REWARD_TERMS,
     HeadingProfile,
     check_weights,
-    total,
 )
 from morphgym.envs.turbulence import DrydenTurbulence, low_altitude_params, w20_of
 
@@ -819,8 +818,11 @@ class MorphingGullWingEnv(gym.Env):
             term, detail = self._termination_of(code, status, V, roll, pitch, dh, ratio)
         terminated = term is not None
         truncated = (not terminated) and self._k >= self.max_steps
-        terms = dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True))
-        reward = total(terms)
+        tl = self._terms.tolist()
+        terms = dict(zip(REWARD_TERMS, tl, strict=True))
+        reward = 0.0
+        for v in tl:  # = tasks.total(terms): the terms in REWARD_TERMS order
+            reward += v
         self._in_tol = self._in_tol + 1 if ok else 0
         info = {
             "t": t,
@@ -849,10 +851,8 @@ class MorphingGullWingEnv(gym.Env):
             info["termination_detail"] = detail
             self._termination = (term, detail)
         if self.step_diagnostics:
-            if diag is not None:
-                D = diag.copy()  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
-                for i, k in enumerate(DIAG_KEYS):
-                    info[k] = D[i]
+            if diag is not None:  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
+                info.update(zip(DIAG_KEYS, diag.copy(), strict=True))
             else:
                 d = self._diagnostics(y, q_cmd, thr)
                 for k in DIAG_KEYS:
@@ -881,8 +881,9 @@ class MorphingGullWingEnv(gym.Env):
                 f"action shape {a.shape}: expected {self._act_shape} "
                 f"({', '.join(self.action_names)})"
             )
-        a_c = np.empty(self._na)
-        cmd = np.empty(self.n + 1)
+        buf = np.empty(self._na + self.n + 1)  # one allocation for both (hot path)
+        a_c = buf[: self._na]
+        cmd = buf[self._na :]
         da_sq = K.command_into(a, self._q_trim, self._B, self.q_lo, self.q_hi, self._thr_trim,
                                THROTTLE_SCALE, self._prev_a, a_c, cmd)  # fmt: skip
         if da_sq < 0.0:

@@ -127,6 +127,8 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._obs = np.zeros((self.num_envs,) + e0.observation_space.shape, np.float32)
         self.env_infos: list[dict] = [{} for _ in range(self.num_envs)]
+        # the SB3 adapter reads env_infos / final_infos and not gymnasium's batched info
+        self.batch_infos = True
         self.final_infos: list = [None] * self.num_envs
         self.final_obs: list = [None] * self.num_envs
 
@@ -184,14 +186,12 @@ class MorphingGullWingVectorEnv(VectorEnv):
                 f"seed={seed!r}: allowed: None, an int, or a list of {self.num_envs} seeds"
             )
         super().reset(seed=seeds[0])  # the vector env's own np_random (unused by the envs)
-        infos: dict = {}
         for i, e in enumerate(self.envs):
             self._obs[i], info = e.reset(seed=seeds[i], options=options)
             self.env_infos[i] = info
-            infos = self._add_info(infos, info, i)
         self._autoreset[:] = False
         self._elapsed[:] = 0
-        return self._obs.copy(), infos
+        return self._obs.copy(), self._stack_infos(self.env_infos)
 
     def step(self, actions):
         """One control step of every sub-env: (obs, rewards, terminations, truncations,
@@ -208,7 +208,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         rewards = np.zeros(N)
         terms = np.zeros(N, dtype=bool)
         truncs = np.zeros(N, dtype=bool)
-        infos: dict = {}
+        row_infos: list = [None] * N
         for i, e in enumerate(self.envs):
             self.final_obs[i] = self.final_infos[i] = None
             if next_step and self._autoreset[i]:
@@ -222,13 +222,55 @@ class MorphingGullWingVectorEnv(VectorEnv):
                 self._obs[i], rewards[i], terms[i], truncs[i] = obs, r, te, tr
                 if not next_step and (te or tr):
                     self.final_obs[i], self.final_infos[i] = obs, info
-                    infos = self._add_info(infos, {"final_obs": obs, "final_info": info}, i)
                     self._obs[i], info = e.reset()
                     self._elapsed[i] = 0
+                    # as gymnasium adds them: the final pair, then the reset info over it
+                    row_infos[i] = {"final_obs": obs, "final_info": self.final_infos[i], **info}
             self.env_infos[i] = info
-            infos = self._add_info(infos, info, i)
+            if row_infos[i] is None:
+                row_infos[i] = info
         self._autoreset = terms | truncs
+        infos = self._stack_infos(row_infos) if self.batch_infos else {}
         return self._obs.copy(), rewards, terms, truncs, infos
+
+    def _stack_infos(self, rows: list) -> dict:
+        """Gymnasium's vector info (``VectorEnv._add_info`` over the envs in order: per
+        key an array over the envs, typed by the first env that has the key, and the
+        mask ``_key``) built key by key instead of env by env."""
+        N = self.num_envs
+        keys: dict = {}
+        for d in rows:
+            if d:
+                keys.update(dict.fromkeys(d))
+        out: dict = {}
+        for key in keys:
+            idx = [i for i, d in enumerate(rows) if d is not None and key in d]
+            vals = [rows[i][key] for i in idx]
+            v0 = vals[0]
+            if key == "final_obs":
+                arr = np.full(N, None, dtype=object)
+                for i, v in zip(idx, vals, strict=True):
+                    arr[i] = v
+            elif isinstance(v0, dict):
+                sub = [None] * N
+                for i, v in zip(idx, vals, strict=True):
+                    sub[i] = v
+                arr = self._stack_infos(sub)
+            elif type(v0) in (int, float, bool) or issubclass(type(v0), np.number):
+                arr = np.zeros(N, dtype=type(v0))
+                arr[idx] = vals
+            elif isinstance(v0, np.ndarray):
+                arr = np.zeros((N, *v0.shape), dtype=v0.dtype)
+                arr[idx] = vals
+            else:
+                arr = np.full(N, None, dtype=object)
+                for i, v in zip(idx, vals, strict=True):
+                    arr[i] = v
+            mask = np.zeros(N, dtype=np.bool_)
+            mask[idx] = True
+            out[key] = arr
+            out[f"_{key}"] = mask
+        return out
 
     def close_extras(self, **kwargs):
         for e in self.envs:

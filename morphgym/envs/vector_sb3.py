@@ -25,6 +25,7 @@ class SB3VecEnv(VecEnv):
 
     def __init__(self, num_envs: int = 1, **env_kwargs):
         self.venv = MorphingGullWingVectorEnv(num_envs, autoreset_mode="same_step", **env_kwargs)
+        self.venv.batch_infos = False  # SB3 takes the per-env dicts
         super().__init__(
             num_envs, self.venv.single_observation_space, self.venv.single_action_space
         )

@@ -91,6 +91,22 @@ def test_ppo_smoke_and_resume(runner, tmp_path):
     assert r["env_kwargs"]["task"] == "hold"
 
 
+def test_ppo_batched_vec_env_with_evaluation(runner, tmp_path):
+    """--vec batched: the env's own compiled vector env, through its SB3 adapter, with
+    the EvalCallback's VecNormalize sync (the evaluation env is wrapped the same way)."""
+    p = _train(
+        runner,
+        tmp_path,
+        "ppo",
+        256,
+        ["--n-envs", "2", "--vec", "batched", "--hyperparams", "n_steps=64", "batch_size=64"],
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    run = tmp_path / "ppo"
+    assert (run / "best_model" / "best_model.zip").exists()
+    assert yaml.safe_load((run / "config.yml").read_text())["vec"] == "MorphingGullWingVectorEnv"
+
+
 def test_sac_smoke(runner, tmp_path):
     p = _train(runner, tmp_path, "sac", 200, ["--hyperparams", "learning_starts=50"])
     assert p.returncode == 0, p.stderr[-3000:]

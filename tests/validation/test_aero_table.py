@@ -102,8 +102,10 @@ def test_parasite_maps_and_symmetry(ac, table, vlm):
     qa[0] = table.nodes[0][3]
     qa[2] = table.nodes[2][5]
     ex, ap = direct_basis(vlm, qa, 1.0), table.basis(qa, 1.0)
-    assert np.abs(ap[0] - ex[0]).max() < 1e-9 * np.abs(ex[0]).max()
-    assert np.abs(ap[1] - ex[1]).max() < 1e-9 * np.abs(ex[1]).max()
+    # to the float32 rounding of the stored pair tables (6e-8 relative, summed over
+    # the six pair tables of the cut expansion)
+    assert np.abs(ap[0] - ex[0]).max() < 1e-6 * np.abs(ex[0]).max()
+    assert np.abs(ap[1] - ex[1]).max() < 1e-6 * np.abs(ex[1]).max()
     # linear in rho
     a2 = table.basis(q, 2.0)
     assert np.allclose(a2[0], 2.0 * table.basis(q, 1.0)[0], rtol=1e-14, atol=0)
