@@ -197,6 +197,16 @@ def train_sb3(args) -> str:
             **hp,
         )
 
+    bc = None
+    if args.bc and not resumed:
+        from agents.bc import collect, pretrain
+
+        t_bc = time.time()
+        obs, act = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 20_000, args.env)
+        bc = {"controller": args.bc, "steps": args.bc_steps,
+              **pretrain(model, obs, act, scale, seed=args.seed),
+              "wall_s": time.time() - t_bc}  # fmt: skip
+        print(f"behaviour cloning of {args.bc}: {bc}", flush=True)
     config = {
         "algo": args.algo,
         "env_id": args.env,
@@ -206,6 +216,7 @@ def train_sb3(args) -> str:
         "n_envs": args.n_envs,
         "action_scale": scale,
         "vec": args.vec_used,
+        "bc": bc,
     }
     if not resumed:
         with open(os.path.join(run, "config.yml"), "w") as f:
@@ -359,6 +370,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity")
     p.add_argument(
+        "--bc",
+        default=None,
+        choices=("pid", "shaped"),
+        help="warm start: fit the new policy's mean action to this classical controller's "
+        "actions first (agents/bc.py; not on --resume)",
+    )
+    p.add_argument(
+        "--bc-steps", type=int, default=100_000, help="--bc: env steps of the controller recorded"
+    )
+    p.add_argument(
         "--backend",
         choices=("sb3", "rllib"),
         default="sb3",
@@ -382,7 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     p = build_parser()
     args = p.parse_args(argv)
-    for name in ("timesteps", "n_envs", "eval_freq", "save_freq", "threads", "num_env_runners"):
+    for name in ("timesteps", "n_envs", "eval_freq", "save_freq", "threads", "num_env_runners",
+                 "bc_steps"):  # fmt: skip
         v = getattr(args, name)
         if v is not None and v < (0 if name == "eval_freq" else 1):
             p.error(f"--{name.replace('_', '-')} {v}: must be >= 1")

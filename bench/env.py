@@ -1,6 +1,6 @@
 """Time MorphingGullWing-v0's step with a fresh random action every step (wings always moving).
 
-    python bench/env.py [--steps N] [--json FILE] [--cold WORKERS]
+    python bench/env.py [--steps N] [--json FILE] [--cold WORKERS] [--memory STEPS]
 
 Default settings, one process. Reports steps/s and the share of the step spent in
 ``Simulator.step`` (the physics call: aerodynamics, equations of motion and
@@ -360,6 +360,7 @@ def run_exact_aero(steps: int, seed: int) -> dict:
     env.reset(seed=seed)
     sim = env.unwrapped.sim
     sim.fast = FastPath(sim)
+    env.unwrapped._stepper = None  # so that the env steps through sim.step (this path)
     rng = np.random.default_rng(seed)
     b0 = sim.fast.n_basis_builds
     t0 = time.perf_counter()
@@ -376,6 +377,44 @@ def run_exact_aero(steps: int, seed: int) -> dict:
     return out
 
 
+def _rss_mb() -> float:
+    """This process's resident set size now (Linux /proc; else the peak, from
+    getrusage)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+        import os
+
+        return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except (OSError, ValueError):
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+
+
+def run_memory(steps: int, seed: int, every: int = 100_000) -> dict:
+    """Resident memory of one env process over ``steps`` random-action steps (default
+    settings, resets included), sampled every ``every`` steps."""
+    env = gym.make("MorphingGullWing-v0")
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    samples = [(0, _rss_mb())]
+    t0 = time.perf_counter()
+    for k in range(1, steps + 1):
+        _, _, te, tr, _ = env.step(rng.uniform(-1.0, 1.0, 5).astype(np.float32))
+        if te or tr:
+            env.reset()
+        if k % every == 0:
+            samples.append((k, _rss_mb()))
+    wall = time.perf_counter() - t0
+    env.close()
+    mb = [m for _, m in samples]
+    base = mb[1] if len(mb) > 2 else mb[0]  # after the first block: caches warm
+    return {"steps": steps, "rss_mb": samples, "rss_first_mb": mb[0], "rss_last_mb": mb[-1],
+            "rss_max_mb": max(mb), "growth_after_first_sample_mb": mb[-1] - base,
+            "steps_per_s": steps / wall}  # fmt: skip
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=1000)
@@ -384,6 +423,9 @@ def main(argv=None):
     ap.add_argument("--cold", type=int, default=0, metavar="WORKERS",
                     help="also time a cold and a warm start, and WORKERS SubprocVecEnv "
                     "workers started together on a cold cache")  # fmt: skip
+    ap.add_argument("--memory", type=int, default=0, metavar="STEPS",
+                    help="also sample this process's resident memory over STEPS random-action "
+                    "steps of one env (the issue's figure: 1000000)")  # fmt: skip
     args = ap.parse_args(argv)
     res = {"default": run_env(args.steps, args.seed)}
     res["no_diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=False)
@@ -433,6 +475,14 @@ def main(argv=None):
         f"Pendulum-v1     {res['pendulum_steps_per_s']:8.0f} steps/s "
         f"({res['pendulum_steps_per_cpu_s']:.0f} per CPU s)"
     )
+    if args.memory:
+        res["memory"] = m = run_memory(args.memory, args.seed)
+        print(
+            f"memory          {m['rss_first_mb']:.0f} MB at the start, {m['rss_last_mb']:.0f} MB "
+            f"after {m['steps']} steps (max {m['rss_max_mb']:.0f} MB; growth after the first "
+            f"sample {m['growth_after_first_sample_mb']:+.1f} MB) at "
+            f"{m['steps_per_s']:.0f} steps/s"
+        )
     if args.cold:
         res["cold_start"] = cold_start(args.cold)
         print("cold start:", res["cold_start"])

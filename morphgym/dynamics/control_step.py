@@ -104,6 +104,23 @@ def table_steps_diag(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, en
     return code, done
 
 
+@njit(cache=True)
+def table_steps_diag_own(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, envl,
+                         last, diag_on, out):  # fmt: skip
+    """:func:`table_steps_diag` with its scratch allocated here: a dozen small arrays
+    cost less to allocate than to pass in from Python (each array argument is unboxed
+    per call). last (n + 1,): the shape whose basis aero holds and a valid flag, kept
+    between calls."""
+    n = qc.shape[0]
+    L = mass[4].shape[0]
+    ny = y.shape[0]
+    bufs = (workspace(n, L), np.empty((5, ny)), np.empty(ny),
+            table_workspace(n, 3 * (6 + n) * (7 + n)), np.empty(n), last, np.empty(n))  # fmt: skip
+    cache = (np.empty((L, 3)), np.empty((3, 3)))
+    return table_steps_diag(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
+                            cache, envl, bufs, diag_on, out)  # fmt: skip
+
+
 def step_buffers(n, L, ny, K):
     """Scratch of :func:`table_steps` (fast.workspace, RK4 stages, the new state, table
     workspace, mid-step shape, last tabulated shape + valid flag, pdot)."""
@@ -162,9 +179,9 @@ class TableStepper:
         """:meth:`step` and, with ``diag_on``, the diagnostics at the state reached into
         out (10, 3) (:func:`table_diag_into`); returns (code, steps done)."""
         fp = self.fp
-        return table_steps_diag(
+        return table_steps_diag_own(
             y, qc, float(thr), self.h, int(n_sub), fp.act, fp.thrust, fp.mass, self.tab,
-            self.rho, self.aero, fp.env, fp.cache, fp.envl, self.bufs, bool(diag_on), out,
+            self.rho, self.aero, fp.env, fp.envl, self.bufs[5], bool(diag_on), out,
         )  # fmt: skip
 
     def step(self, y, qc, thr, n_sub, h=None):
@@ -187,11 +204,11 @@ def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on,
 
     B = :func:`batch_buffers` (every row has its own aero, mass cache and scratch,
     so a row's arithmetic is exactly that of a single :class:`TableStepper`)."""
-    (QF, QM, Jp, Mp, qcc, X, dX, HX, Jo, dJ, HJ, valid, pd0, vec, Jdot, C, x, loads, Vl, Al,
-     need, ks, yn, W, J0, acc, qmid, last, pd) = B  # fmt: skip
+    (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, Vl, Al, need, ks, yn, W, J0, acc,
+     qmid, last, pd) = B  # fmt: skip
     for k in prange(Y.shape[0]):
         aero = (QF[k], QM[k], Jp[k], cA, Mp[k], on)
-        cache = (qcc[k], X[k], dX[k], HX[k], Jo[k], dJ[k], HJ[k], valid[k])
+        cache = (X[k], Jo[k])
         ws = (pd0[k], vec[k], Jdot[k], C[k], x[k], loads[k], Vl[k], Al[k], need[k])
         bufs = (ws, ks[k], yn[k], (W[k], J0[k], acc[k]), qmid[k], last[k], pd[k])
         c, d = table_steps_diag(Y[k], QC[k], THR[k], h, n_sub, act, thrust, mass, tab, rho,
@@ -205,9 +222,8 @@ def batch_buffers(N, n, L, ny, K, P):
     z = np.zeros
     return (
         z((N, 3, K, K)), z((N, 3, K, K)), z((N, 3, n, P)), z((N, 3, P)),
-        z((N, n)), z((N, L, 3)), z((N, n, L, 3)), z((N, n, n, L, 3)), z((N, 3, 3)),
-        z((N, n, 3, 3)), z((N, n, n, 3, 3)), z((N, 1 + n)),
-        z((N, n)), z((N, 5, 3)), z((N, 3, 3)), z((N, 3, 3)), z((N, 6 + n)), z((N, 4, 3)),
+        z((N, L, 3)), z((N, 3, 3)), z((N, n)), z((N, 5, 3)), z((N, 3, 3)), z((N, 3, 3)),
+        z((N, 6 + n)), z((N, 4, 3)),
         z((N, L, 3)), z((N, L, 3)), z((N, n), dtype=np.uint8),
         z((N, 5, ny)), z((N, ny)), z((N, n, 4)), z((N, n), dtype=np.int64),
         z((N, packed_size(K))), z((N, n)), z((N, n + 1)), z((N, n)),

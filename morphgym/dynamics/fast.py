@@ -57,9 +57,8 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     mass = (parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model)
     (delta 0: the analytic derivatives used here, also by the hard stops);
     aero = (QF, QM, Jp, cA, Mp, on); env = (g_e, wind_e, gravity_on, thrust_on);
-    cache = (q_cached (n,), X, dX, HX, Jo, dJ, HJ, valid (1 + n,)): X and Jo receive the
-    lump positions and the inertia about O (the rest is no longer read: the body-level
-    sums of :func:`~morphgym.dynamics.mass.body_mass_rates` need no derivative tables);
+    cache = (X (L, 3), Jo (3, 3)) receive the lump positions and the inertia about O
+    (:func:`~morphgym.dynamics.mass.body_mass_rates`);
     ws = :func:`workspace` (its arrays hold this evaluation's intermediate results).
     Returns J (3, 3), the inertia about O used. No heap allocation: this runs at
     every stage of every step.
@@ -70,7 +69,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model = mass
     QF, QM, Jp, cA, Mp, aero_on = aero
     g_e, wind_e, gravity_on, thrust_on = env
-    q_c, X, dX, HX, Jo, dJ, HJ, valid = cache
+    X, Jo = cache
     pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
     q = y[13 : 13 + n]
     p = y[13 + n : 13 + 2 * n]
@@ -80,13 +79,9 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, pdot)
     u = min(max(thr, 0.0), 1.0)
     Tdot = (u * T_max - T) / tau
-    for r in range(5):
-        for a in range(3):
-            vec[r, a] = 0.0
-    for a in range(3):
-        for b in range(3):
-            Jdot[a, b] = 0.0
-    if model == 2:
+    if model == 2:  # rigid: no morphing terms
+        vec[:, :] = 0.0
+        Jdot[:, :] = 0.0
         J = J_ref
     else:
         # body-level sums (docs/design.md section 9, item 3): the lumps' derivative
@@ -94,9 +89,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
         # every stage
         body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, vec, Jdot)
         if model == 1:  # inertia_only: Jdot only (CM held at O, no h_rel terms)
-            for r in range(5):
-                for a in range(3):
-                    vec[r, a] = 0.0
+            vec[:, :] = 0.0
         J = Jo
     qw, qx, qy, qz = quat_dcm_into(y[3:7], C)
     # loads rows: 0 F_aero, 1 M_aero, 2 F_ext, 3 tau_ext; g_b and wind_b in locals
@@ -582,10 +575,7 @@ class FastPath:
         )  # fmt: skip
         L = mm.X0.shape[0]
         n = self.n
-        self.cache = (
-            np.zeros(n), np.empty((L, 3)), np.empty((n, L, 3)), np.empty((n, n, L, 3)),
-            np.empty((3, 3)), np.empty((n, 3, 3)), np.empty((n, n, 3, 3)), np.zeros(1 + n),
-        )  # fmt: skip
+        self.cache = (np.empty((L, 3)), np.empty((3, 3)))
         self.rho = cfg.rho
         self.shape_tol = float(shape_tol)
         self.seg_len = float(seg_len)

@@ -650,13 +650,9 @@ def body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, 
         B[k, 3, 0] = B[b, 3, 0] - thdd * x0 - thd * s0
         B[k, 3, 1] = B[b, 3, 1] - thdd * x1 - thd * s1
         B[k, 3, 2] = B[b, 3, 2] - thdd * x2 - thd * s2
-    for r in range(5):
-        for a in range(3):
-            vec[r, a] = 0.0
-    for a in range(3):
-        for c in range(3):
-            Jo[a, c] = 0.0
-            Jdot[a, c] = 0.0
+    vec[:, :] = 0.0
+    Jo[:, :] = 0.0
+    Jdot[:, :] = 0.0
     mt = 0.0
     for k in range(nb):
         E[k, 1, 0] = E[k, 0, 1]

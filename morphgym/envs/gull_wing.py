@@ -21,6 +21,7 @@ MODELS = ("full", "inertia_only", "rigid")
 ACTUATIONS = ("independent", "antisymmetric")
 TASKS = ("turn", "hold")
 INTEGRATORS = ("rk4", "rkm")
+AEROS = ("table", "exact")
 OBSERVATIONS = ("box", "dict")
 MORPH = ("gull_left", "gull_right", "ruddervon_left", "ruddervon_right")
 ACTION_NAMES = {
@@ -157,8 +158,12 @@ class MorphingGullWingEnv(gym.Env):
     of motion (time-varying inertia, moving CM, morphing moments M1-M4 and forces
     F1-F4, second-order actuators), integrated by the compiled fixed-step RK4
     path (``integrator="rk4"``, ``substeps`` steps per control step) or by
-    adaptive RK-Merson (``"rkm"``). Every control step is one call to
-    ``Simulator.step`` (``_advance``), with the commands held over it. The
+    adaptive RK-Merson (``"rkm"``). On the RK4 path the lattice's load basis
+    comes from the precomputed table over the morph box (``aero="table"``,
+    default) or is built at the exact shape (``aero="exact"``); with the table,
+    each control step is one compiled call (actuators, substeps, hard stops,
+    envelope checks and the step's diagnostics), otherwise one call to
+    ``Simulator.step``, with the commands held over it (``_advance``). The
     morphing moments are what make this a hard problem: folding a wing rolls the
     body the *wrong* way first (the adverse M4 roll, strongest with
     ``actuation="antisymmetric"``).
@@ -330,6 +335,7 @@ class MorphingGullWingEnv(gym.Env):
         mesh="coarse",
         integrator: str = "rk4",
         substeps: int = 2,
+        aero: str = "table",
         rtol: float = 1e-6,
         control_hz: float = 50.0,
         episode_s: float = 30.0,
@@ -378,6 +384,7 @@ class MorphingGullWingEnv(gym.Env):
         self.trim_gull_deg = trim_gull_deg
         self.task = _choice("task", task, TASKS)
         self.integrator = _choice("integrator", integrator, INTEGRATORS)
+        self.aero = _choice("aero", aero, AEROS)
         self.observation = _choice("observation", observation, OBSERVATIONS)
         if not isinstance(substeps, int | np.integer) or isinstance(substeps, bool):
             raise ValueError(f"substeps={substeps!r}: must be an integer in [1, 100]")
@@ -547,6 +554,7 @@ class MorphingGullWingEnv(gym.Env):
         self._y = None  # the state vector (layout of morphgym.dynamics.eom.Layout)
         self._st = None  # the State of _y, built when asked for
         self._stepper = None
+        self._pre_command = None
         self._diag = np.zeros((10, 3))
         self._k = 0
 
@@ -582,7 +590,7 @@ class MorphingGullWingEnv(gym.Env):
         sim = Simulator(
             ac, model=self.model, integrator=self.integrator, rtol=self.rtol,
             dt=self.dt / self.substeps, mesh=self.mesh, wind_e=tuple(self.wind_e),
-            actuator_omega=omega,
+            actuator_omega=omega, fast_aero=self.aero,
         )  # fmt: skip
         # the compiled control step (tabulated aero): the env calls it directly, without
         # sim.step's State objects and checks (they cost five times the physics)
@@ -775,7 +783,12 @@ class MorphingGullWingEnv(gym.Env):
     def step(self, action):
         if self._y is None:
             raise RuntimeError("step() before reset()")
-        a, cmd, da_sq = self._command(action)
+        pre = self._pre_command
+        if pre is None:
+            a, cmd, da_sq = self._command(action)
+        else:  # mapped already by the batched env, from this same action
+            self._pre_command = None
+            a, cmd, da_sq = pre
         n = self.n
         q_cmd = cmd[:n]
         thr = cmd[n]

@@ -123,6 +123,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._QC = np.zeros((self.num_envs, n))
         self._THR = np.zeros(self.num_envs)
         self._pending: list = [None] * self.num_envs
+        self._cmds: list = [None] * self.num_envs
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._obs = np.zeros((self.num_envs,) + e0.observation_space.shape, np.float32)
@@ -150,9 +151,12 @@ class MorphingGullWingVectorEnv(VectorEnv):
         if not rows:
             return
         n = self.envs[0].n
+        for e in self.envs:  # left over from a step that raised: never reused
+            e._pre_command = None
         for i in rows:
             e = self.envs[i]
-            _, cmd, _ = e._command(actions[i])  # raises ValueError on a bad action
+            a, cmd, da_sq = e._command(actions[i])  # raises ValueError on a bad action
+            self._cmds[i] = (a, cmd, da_sq)
             self._Y[i] = e._y
             self._QC[i] = cmd[:n]
             self._THR[i] = cmd[n]
@@ -171,6 +175,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
             y = self._Y[i].copy()
             t, status = e._step_outcome(int(codes[i]), int(done[i]), y)
             self._pending[i] = (y, t, status, self.stepper.diag[i])
+            e._pre_command = self._cmds[i]
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed=None, options=None):

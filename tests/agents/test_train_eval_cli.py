@@ -91,20 +91,37 @@ def test_ppo_smoke_and_resume(runner, tmp_path):
     assert r["env_kwargs"]["task"] == "hold"
 
 
-def test_ppo_batched_vec_env_with_evaluation(runner, tmp_path):
+def test_ppo_batched_vec_env_with_evaluation_and_bc(runner, tmp_path):
     """--vec batched: the env's own compiled vector env, through its SB3 adapter, with
-    the EvalCallback's VecNormalize sync (the evaluation env is wrapped the same way)."""
+    the EvalCallback's VecNormalize sync (the evaluation env is wrapped the same way);
+    --bc: the behaviour-cloning warm start fits the controller's actions."""
     p = _train(
         runner,
         tmp_path,
         "ppo",
         256,
-        ["--n-envs", "2", "--vec", "batched", "--hyperparams", "n_steps=64", "batch_size=64"],
+        [
+            "--n-envs",
+            "2",
+            "--vec",
+            "batched",
+            "--hyperparams",
+            "n_steps=64",
+            "batch_size=64",
+            "--bc",
+            "pid",
+            "--bc-steps",
+            "400",
+        ],  # fmt: skip
     )
     assert p.returncode == 0, p.stderr[-3000:]
     run = tmp_path / "ppo"
     assert (run / "best_model" / "best_model.zip").exists()
-    assert yaml.safe_load((run / "config.yml").read_text())["vec"] == "MorphingGullWingVectorEnv"
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    assert cfg["vec"] == "MorphingGullWingVectorEnv"
+    bc = cfg["bc"]
+    assert bc["controller"] == "pid" and bc["bc_samples"] == 400
+    assert bc["bc_loss_last"] < 0.2 * bc["bc_loss_first"], bc
 
 
 def test_sac_smoke(runner, tmp_path):

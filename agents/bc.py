@@ -1,0 +1,111 @@
+"""Behaviour-cloning warm start of an SB3 policy from a classical controller.
+
+PPO from a random policy on MorphingGullWing-v0 first learns to stay inside the
+altitude band (the alive reward), and turning comes late: the adverse M4 roll
+makes the turn's first second a wrong-way roll whatever a random policy does. A
+warm start gives the learner a policy that already turns and lets PPO spend its
+steps on improving it. ``train.py --bc CONTROLLER --bc-steps N``:
+
+1. runs the controller (:mod:`agents.controllers`) for N env steps on the
+   training env's own settings (the same env kwargs, seeds apart from the
+   training seeds), recording observations and actions;
+2. sets the training VecNormalize's observation statistics to those of the
+   recorded observations (so that the policy sees the same normalised inputs
+   when PPO takes over);
+3. fits the policy's mean action (the learner's action, before
+   :class:`agents.sb3.ScaleAction`: the controller's action divided by the
+   scale, clipped to [-1, 1]) by mean-squared error, and leaves the critic,
+   the exploration noise and everything else as SB3 made them.
+
+What the learner then does differently from the controller is PPO's: the
+experiment reports both.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from agents.controllers import make_controller
+
+
+def collect(controller: str, env_kwargs: dict, steps: int, seed: int, env_id: str):
+    """(obs (m, n_obs) float32, actions (m, n_act) float64): ``steps`` env steps of the
+    named controller, episodes seeded seed, seed + 1, ..."""
+    env = gym.make(env_id, **env_kwargs)
+    obs_l, act_l = [], []
+    ep = 0
+    while len(obs_l) < steps:
+        obs, info = env.reset(seed=seed + ep)
+        ctrl = make_controller(controller, env)
+        ctrl.reset(obs, info)
+        ep += 1
+        done = False
+        while not done and len(obs_l) < steps:
+            a = np.asarray(ctrl(obs, info), dtype=np.float64)
+            obs_l.append(np.asarray(obs, dtype=np.float32))
+            act_l.append(a)
+            obs, _, te, tr, info = env.step(a.astype(np.float32))
+            done = te or tr
+    env.close()
+    return np.array(obs_l), np.array(act_l)
+
+
+def pretrain(model, obs, actions, action_scale=None, epochs: int = 20, batch: int = 256,
+             lr: float = 1e-3, seed: int = 0) -> dict:  # fmt: skip
+    """Fit ``model.policy``'s mean action to ``actions`` at the normalised ``obs``
+    (module docstring, steps 2-3). Returns the fit's first and last epoch losses."""
+    import torch
+
+    vn = model.get_vec_normalize_env()
+    if vn is not None:
+        vn.obs_rms.mean = obs.astype(np.float64).mean(axis=0)
+        vn.obs_rms.var = obs.astype(np.float64).var(axis=0)
+        vn.obs_rms.count = float(len(obs))
+        x = vn.normalize_obs(obs)
+    else:
+        x = obs
+    target = actions
+    if action_scale is not None:
+        target = actions / np.broadcast_to(np.asarray(action_scale, float), actions.shape[1:])
+    target = np.clip(target, -1.0, 1.0)
+    policy = model.policy
+    dev = policy.device
+    X = torch.as_tensor(np.asarray(x, np.float32), device=dev)
+    Y = torch.as_tensor(np.asarray(target, np.float32), device=dev)
+    critic = ("value_net", "vf", "critic", "qf", "log_std")
+    params = [p for n, p in policy.named_parameters() if not any(c in n for c in critic)]
+    opt = torch.optim.Adam(params, lr=lr)
+    gen = torch.Generator().manual_seed(seed)
+    losses = []
+    policy.set_training_mode(True)
+    for _ in range(epochs):
+        perm = torch.randperm(len(X), generator=gen)
+        tot = 0.0
+        for i in range(0, len(X), batch):
+            idx = perm[i : i + batch]
+            mean = _mean_action(policy, X[idx])
+            loss = torch.mean((mean - Y[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            tot += float(loss.detach()) * len(idx)
+        losses.append(tot / len(X))
+    policy.set_training_mode(False)
+    return {"bc_loss_first": losses[0], "bc_loss_last": losses[-1], "bc_samples": int(len(X))}
+
+
+def _mean_action(policy, obs):
+    """The policy's deterministic action before squashing/clipping (PPO: the Gaussian
+    mean; SAC: the actor's pre-tanh mean, squashed)."""
+    import torch
+
+    if hasattr(policy, "actor"):  # SAC
+        mean, _, _ = policy.actor.get_action_dist_params(obs)
+        return torch.tanh(mean)
+    features = policy.extract_features(obs, policy.pi_features_extractor)
+    latent_pi = policy.mlp_extractor.forward_actor(features)
+    return policy.action_net(latent_pi)
+
+
+__all__ = ["collect", "pretrain"]

@@ -1,0 +1,73 @@
+"""The env's compiled control step (one numba call per env.step, tabulated aero)
+against the same env stepped through Simulator.step, and the ``aero`` kwarg."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import morphgym  # noqa: F401
+
+ID = "MorphingGullWing-v0"
+KEYS = ("M1", "M2", "M3", "M4", "F1", "F2", "F3", "F4", "F_aero_b", "M_aero_b")
+
+
+def _rollout(env, actions, seed):
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for a in actions:
+        obs, r, te, tr, info = env.step(a)
+        out.append((obs, r, te, tr, info["termination"], [info[k] for k in KEYS]))
+        if te or tr:
+            break
+    return out, env.unwrapped._y.copy()
+
+
+@pytest.mark.parametrize("kw", [{}, {"model": "inertia_only"}, {"actuation": "antisymmetric"}])
+def test_compiled_step_equals_sim_step_bit_for_bit(kw):
+    """Random actions (wings moving every step), zero actions (a held shape) and
+    clipped ones: observations, rewards, flags, the diagnostics and the final state
+    of the compiled call equal those of sim.step on the same Simulator, bit for bit."""
+    rng = np.random.default_rng(3)
+    A = rng.uniform(-1.0, 1.0, (120, 5 if not kw.get("actuation") else 4)).astype(np.float32)
+    A[40:60] = 0.0
+    A[80:] *= 3.0
+    fast = gym.make(ID, **kw)
+    slow = gym.make(ID, **kw)
+    assert fast.unwrapped._stepper is None  # made at the first reset
+    slow.reset(seed=0)
+    fast.reset(seed=0)
+    assert fast.unwrapped._stepper is not None
+    slow.unwrapped._stepper = None  # through sim.step
+    r1, y1 = _rollout(fast, A, 5)
+    r2, y2 = _rollout(slow, A, 5)
+    assert len(r1) == len(r2) > 50
+    np.testing.assert_array_equal(r1[0], r2[0])
+    for a, b in zip(r1[1:], r2[1:], strict=True):
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:5] == b[1:5]
+        for x, z in zip(a[5], b[5], strict=True):
+            np.testing.assert_array_equal(x, z)
+    np.testing.assert_array_equal(y1, y2)
+
+
+def test_aero_exact_kwarg():
+    """aero="exact" builds lattice bases at the exact shape (through sim.step) and
+    stays within the table's error of the default over a random-action second."""
+    rng = np.random.default_rng(1)
+    A = rng.uniform(-0.5, 0.5, (50, 5)).astype(np.float32)
+    ex = gym.make(ID, aero="exact")
+    ex.reset(seed=2)
+    assert ex.unwrapped._stepper is None
+    assert ex.unwrapped.sim.fast_aero == "exact"
+    tb = gym.make(ID)
+    tb.reset(seed=2)
+    for a in A:
+        ex.step(a)
+        tb.step(a)
+    assert ex.unwrapped.sim.fast.n_basis_builds > 0
+    ye, yt = ex.unwrapped._y, tb.unwrapped._y
+    np.testing.assert_array_equal(ye[13:21], yt[13:21])  # the same actuator path
+    assert np.abs(ye[7:10] - yt[7:10]).max() < 0.01  # m/s
+    assert np.abs(ye[10:13] - yt[10:13]).max() < 2e-3  # rad/s
+    with pytest.raises(ValueError, match="aero"):
+        gym.make(ID, aero="lookup")
