@@ -202,11 +202,15 @@ def train_sb3(args) -> str:
         from agents.bc import collect, pretrain
 
         t_bc = time.time()
-        obs, act = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 20_000, args.env)
+        obs, act, rew, ends = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 20_000,
+                                      args.env)  # fmt: skip
         bc = {"controller": args.bc, "steps": args.bc_steps,
-              **pretrain(model, obs, act, scale, seed=args.seed),
+              **pretrain(model, obs, act, rew, ends, scale, seed=args.seed),
               "wall_s": time.time() - t_bc}  # fmt: skip
         print(f"behaviour cloning of {args.bc}: {bc}", flush=True)
+        model.save(os.path.join(run, "bc_model"))  # the clone alone, before PPO/SAC
+        if norm is not None:
+            model.get_vec_normalize_env().save(os.path.join(run, "bc_vecnormalize.pkl"))
     config = {
         "algo": args.algo,
         "env_id": args.env,

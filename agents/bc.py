@@ -30,10 +30,11 @@ from agents.controllers import make_controller
 
 
 def collect(controller: str, env_kwargs: dict, steps: int, seed: int, env_id: str):
-    """(obs (m, n_obs) float32, actions (m, n_act) float64): ``steps`` env steps of the
-    named controller, episodes seeded seed, seed + 1, ..."""
+    """(obs (m, n_obs) float32, actions (m, n_act) float64, rewards (m,), episode ends
+    (m,) bool): ``steps`` env steps of the named controller, episodes seeded seed,
+    seed + 1, ..."""
     env = gym.make(env_id, **env_kwargs)
-    obs_l, act_l = [], []
+    obs_l, act_l, rew_l, end_l = [], [], [], []
     ep = 0
     while len(obs_l) < steps:
         obs, info = env.reset(seed=seed + ep)
@@ -45,24 +46,48 @@ def collect(controller: str, env_kwargs: dict, steps: int, seed: int, env_id: st
             a = np.asarray(ctrl(obs, info), dtype=np.float64)
             obs_l.append(np.asarray(obs, dtype=np.float32))
             act_l.append(a)
-            obs, _, te, tr, info = env.step(a.astype(np.float32))
+            obs, r, te, tr, info = env.step(a.astype(np.float32))
             done = te or tr
+            rew_l.append(float(r))
+            end_l.append(bool(done))
     env.close()
-    return np.array(obs_l), np.array(act_l)
+    end_l[-1] = True
+    return np.array(obs_l), np.array(act_l), np.array(rew_l), np.array(end_l)
 
 
-def pretrain(model, obs, actions, action_scale=None, epochs: int = 20, batch: int = 256,
-             lr: float = 1e-3, seed: int = 0) -> dict:  # fmt: skip
+def pretrain(
+    model, obs, actions, rewards=None, ends=None, action_scale=None, epochs: int = 20,
+    batch: int = 256, lr: float = 1e-3, seed: int = 0,
+) -> dict:  # fmt: skip
     """Fit ``model.policy``'s mean action to ``actions`` at the normalised ``obs``
-    (module docstring, steps 2-3). Returns the fit's first and last epoch losses."""
+    (module docstring, steps 2-3) and, given ``rewards`` and episode ``ends``, a PPO
+    critic to the controller's discounted returns (in VecNormalize's reward units,
+    whose return statistics are set from the same episodes): without it the first
+    PPO updates follow a random critic's advantages and undo the clone. Returns the
+    fits' first and last epoch losses."""
     import torch
 
+    gamma = float(getattr(model, "gamma", 0.99))
     vn = model.get_vec_normalize_env()
+    r_scale = 1.0
     if vn is not None:
         vn.obs_rms.mean = obs.astype(np.float64).mean(axis=0)
         vn.obs_rms.var = obs.astype(np.float64).var(axis=0)
         vn.obs_rms.count = float(len(obs))
         x = vn.normalize_obs(obs)
+        if rewards is not None and vn.norm_reward:
+            # VecNormalize divides rewards by the std of the running discounted return
+            run = np.empty(len(rewards))
+            acc = 0.0
+            for k, r in enumerate(rewards):
+                acc = gamma * acc + r
+                run[k] = acc
+                if ends[k]:
+                    acc = 0.0
+            vn.ret_rms.mean = float(run.mean())
+            vn.ret_rms.var = float(run.var())
+            vn.ret_rms.count = float(len(run))
+            r_scale = 1.0 / np.sqrt(vn.ret_rms.var + vn.epsilon)
     else:
         x = obs
     target = actions
@@ -91,8 +116,35 @@ def pretrain(model, obs, actions, action_scale=None, epochs: int = 20, batch: in
             opt.step()
             tot += float(loss.detach()) * len(idx)
         losses.append(tot / len(X))
+    out = {"bc_loss_first": losses[0], "bc_loss_last": losses[-1], "bc_samples": int(len(X))}
+    if rewards is not None and hasattr(policy, "predict_values"):
+        # returns-to-go of the (normalised) rewards within each recorded episode
+        G = np.empty(len(rewards))
+        acc = 0.0
+        for k in range(len(rewards) - 1, -1, -1):
+            if ends[k]:
+                acc = 0.0
+            acc = r_scale * rewards[k] + gamma * acc
+            G[k] = acc
+        Gt = torch.as_tensor(G[:, None].astype(np.float32), device=dev)
+        vparams = [p for n, p in policy.named_parameters() if "value_net" in n or "vf" in n]
+        vopt = torch.optim.Adam(vparams, lr=lr)
+        vl = []
+        for _ in range(epochs):
+            perm = torch.randperm(len(X), generator=gen)
+            tot = 0.0
+            for i in range(0, len(X), batch):
+                idx = perm[i : i + batch]
+                loss = torch.mean((policy.predict_values(X[idx]) - Gt[idx]) ** 2)
+                vopt.zero_grad()
+                loss.backward()
+                vopt.step()
+                tot += float(loss.detach()) * len(idx)
+            vl.append(tot / len(X))
+        out.update(critic_loss_first=vl[0], critic_loss_last=vl[-1],
+                   critic_target_mean=float(G.mean()))  # fmt: skip
     policy.set_training_mode(False)
-    return {"bc_loss_first": losses[0], "bc_loss_last": losses[-1], "bc_samples": int(len(X))}
+    return out
 
 
 def _mean_action(policy, obs):
