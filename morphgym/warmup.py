@@ -59,6 +59,41 @@ def code_key() -> str:
     return h.hexdigest()[:16]
 
 
+def numba_cache_files(cache_dir: str | None = None) -> list[Path]:
+    """numba's cache files (index .nbi, data .nbc) of morphgym's kernels: in the
+    package's ``__pycache__`` folders, or under ``cache_dir`` (default
+    ``$NUMBA_CACHE_DIR``) in the per-folder subdirectories numba names there."""
+    from numba.core.caching import _CacheLocator
+
+    root = _package_dir()
+    cache_dir = os.environ.get("NUMBA_CACHE_DIR") if cache_dir is None else cache_dir
+    out = []
+    for src in sorted(root.rglob("*.py")):
+        if cache_dir:
+            d = Path(cache_dir) / _CacheLocator.get_suitable_cache_subpath(str(src))
+        else:
+            d = src.parent / "__pycache__"
+        if d.is_dir():
+            out += [p for p in d.glob(f"{src.stem}.*") if p.suffix in (".nbi", ".nbc")]
+    return out
+
+
+def clear_stale_cache(cache_dir: str | None = None) -> int:
+    """Delete morphgym's numba cache files; returns how many.
+
+    numba checks a cached kernel against its own source file only, not against the
+    kernels it calls and inlines from other modules: after an edit of one module a
+    kernel of another would load with the old code of its callee. The cache is
+    therefore dropped as a whole whenever the package's code key changes (a new
+    stamp is due), and rebuilt by the warm-up."""
+    n = 0
+    for p in numba_cache_files(cache_dir):
+        with contextlib.suppress(OSError):
+            p.unlink()
+            n += 1
+    return n
+
+
 def stamp_path() -> Path:
     return _stamp_dir() / f"morphgym-warm-{code_key()}"
 
@@ -151,6 +186,8 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None) -> bool:
         if stamp.exists():  # another process compiled while this one waited
             _done = True
             return False
+        if stages is None:  # the real workload: recompile all of it against this code
+            clear_stale_cache()
         stages = _stages() if stages is None else stages
         if not quiet:
             out.write(

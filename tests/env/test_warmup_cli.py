@@ -6,6 +6,7 @@ warm-up in progress and waited for the file lock its own process held: on a fres
 machine ``make install`` hung at "[3/4] environment" for ever.
 """
 
+import os
 import subprocess
 import sys
 
@@ -19,3 +20,25 @@ def test_warmup_command_runs_every_stage_and_exits():
     )
     assert r.returncode == 0, r.stderr[-2000:]
     assert "[4/4]" in r.stderr and "done in" in r.stderr, r.stderr[-2000:]
+
+
+def test_stale_numba_cache_is_cleared_with_a_new_code_key(tmp_path):
+    """numba validates a cached kernel against its own file only (not the callees it
+    inlined from other modules), so the warm-up drops morphgym's whole numba cache
+    when the code key changes: the files numba wrote for a kernel are found and
+    removed, and nothing else in the cache folder is touched."""
+    code = (
+        "from morphgym.envs import _kernels as K; K._sat(1.0, 2.0)\n"
+        "from morphgym.warmup import numba_cache_files as f; print(len(f()))\n"
+    )
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert int(r.stdout.split()[-1]) >= 2  # index and data of the kernel
+    other = tmp_path / "unrelated.nbi"
+    other.write_text("x")
+    from morphgym.warmup import clear_stale_cache, numba_cache_files
+
+    n = clear_stale_cache(str(tmp_path))
+    assert n >= 2 and numba_cache_files(str(tmp_path)) == []
+    assert other.exists()
