@@ -210,7 +210,7 @@ def train_sb3(args) -> str:
         print(f"behaviour cloning of {args.bc}: {bc}", flush=True)
         model.save(os.path.join(run, "bc_model"))  # the clone alone, before PPO/SAC
         if norm is not None:
-            model.get_vec_normalize_env().save(os.path.join(run, "bc_vecnormalize.pkl"))
+            model.get_vec_normalize_env().save(os.path.join(run, "bc_model_vecnormalize.pkl"))
     config = {
         "algo": args.algo,
         "env_id": args.env,
