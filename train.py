@@ -199,14 +199,26 @@ def train_sb3(args) -> str:
 
     bc = None
     if args.bc and not resumed:
-        from agents.bc import collect, pretrain
+        import numpy as np
+
+        from agents.bc import collect, model_actor, pretrain
 
         t_bc = time.time()
         obs, act, rew, ends = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 20_000,
                                       args.env)  # fmt: skip
         bc = {"controller": args.bc, "steps": args.bc_steps,
-              **pretrain(model, obs, act, rew, ends, scale, seed=args.seed),
-              "wall_s": time.time() - t_bc}  # fmt: skip
+              **pretrain(model, obs, act, rew, ends, scale, seed=args.seed)}  # fmt: skip
+        # DAgger: the clone flies, the controller labels the states it visits; all the
+        # data so far is refitted each round (the critic on the clone's own returns)
+        for k in range(args.bc_dagger):
+            o2, a2, r2, e2 = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 30_000
+                                     + 1000 * k, args.env, model_actor(model, scale))  # fmt: skip
+            obs, act = np.concatenate([obs, o2]), np.concatenate([act, a2])
+            rew, ends = np.concatenate([rew, r2]), np.concatenate([ends, e2])
+            fit = pretrain(model, obs, act, rew, ends, scale, seed=args.seed + k + 1,
+                           keep_stats=True)  # fmt: skip
+            bc[f"dagger_{k + 1}"] = {**fit, "clone_return_per_step": float(r2.mean())}
+        bc["wall_s"] = time.time() - t_bc
         print(f"behaviour cloning of {args.bc}: {bc}", flush=True)
         model.save(os.path.join(run, "bc_model"))  # the clone alone, before PPO/SAC
         if norm is not None:
@@ -384,6 +396,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--bc-steps", type=int, default=100_000, help="--bc: env steps of the controller recorded"
     )
     p.add_argument(
+        "--bc-dagger",
+        type=int,
+        default=0,
+        help="--bc: DAgger rounds after the first fit (the clone flies --bc-steps steps, the "
+        "controller labels them, everything is refitted)",
+    )
+    p.add_argument(
         "--backend",
         choices=("sb3", "rllib"),
         default="sb3",
@@ -414,6 +433,8 @@ def main(argv=None) -> int:
             p.error(f"--{name.replace('_', '-')} {v}: must be >= 1")
     if args.eval_episodes < 0:
         p.error(f"--eval-episodes {args.eval_episodes}: must be >= 0")
+    if args.bc_dagger < 0:
+        p.error(f"--bc-dagger {args.bc_dagger}: must be >= 0")
     try:
         if args.backend == "rllib":
             from agents.rllib import train_rllib

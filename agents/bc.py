@@ -29,10 +29,15 @@ import numpy as np
 from agents.controllers import make_controller
 
 
-def collect(controller: str, env_kwargs: dict, steps: int, seed: int, env_id: str):
+def collect(controller: str, env_kwargs: dict, steps: int, seed: int, env_id: str,
+            actor=None):  # fmt: skip
     """(obs (m, n_obs) float32, actions (m, n_act) float64, rewards (m,), episode ends
     (m,) bool): ``steps`` env steps of the named controller, episodes seeded seed,
-    seed + 1, ..."""
+    seed + 1, ...
+
+    ``actor``: obs -> env action. Given, it flies the episodes and the controller
+    runs alongside on the same observations (its state follows the flown
+    trajectory), labelling each visited state with its own action (DAgger)."""
     env = gym.make(env_id, **env_kwargs)
     obs_l, act_l, rew_l, end_l = [], [], [], []
     ep = 0
@@ -46,7 +51,8 @@ def collect(controller: str, env_kwargs: dict, steps: int, seed: int, env_id: st
             a = np.asarray(ctrl(obs, info), dtype=np.float64)
             obs_l.append(np.asarray(obs, dtype=np.float32))
             act_l.append(a)
-            obs, r, te, tr, info = env.step(a.astype(np.float32))
+            fly = a if actor is None else np.asarray(actor(obs), dtype=np.float64)
+            obs, r, te, tr, info = env.step(fly.astype(np.float32))
             done = te or tr
             rew_l.append(float(r))
             end_l.append(bool(done))
@@ -55,9 +61,24 @@ def collect(controller: str, env_kwargs: dict, steps: int, seed: int, env_id: st
     return np.array(obs_l), np.array(act_l), np.array(rew_l), np.array(end_l)
 
 
+def model_actor(model, action_scale=None):
+    """obs -> env action of an SB3 model (deterministic, through its VecNormalize's
+    current statistics and the action scale), for :func:`collect`."""
+    vn = model.get_vec_normalize_env()
+    scale = None if action_scale is None else np.asarray(action_scale, np.float64)
+
+    def act(obs):
+        x = obs if vn is None else vn.normalize_obs(np.asarray(obs, np.float32)[None])[0]
+        a, _ = model.predict(x, deterministic=True)
+        a = np.clip(np.asarray(a, np.float64), -1.0, 1.0)
+        return a if scale is None else a * scale
+
+    return act
+
+
 def pretrain(
     model, obs, actions, rewards=None, ends=None, action_scale=None, epochs: int = 20,
-    batch: int = 256, lr: float = 1e-3, seed: int = 0,
+    batch: int = 256, lr: float = 1e-3, seed: int = 0, keep_stats: bool = False,
 ) -> dict:  # fmt: skip
     """Fit ``model.policy``'s mean action to ``actions`` at the normalised ``obs``
     (module docstring, steps 2-3) and, given ``rewards`` and episode ``ends``, a PPO
@@ -70,7 +91,7 @@ def pretrain(
     gamma = float(getattr(model, "gamma", 0.99))
     vn = model.get_vec_normalize_env()
     r_scale = 1.0
-    if vn is not None:
+    if vn is not None and not keep_stats:
         vn.obs_rms.mean = obs.astype(np.float64).mean(axis=0)
         vn.obs_rms.var = obs.astype(np.float64).var(axis=0)
         vn.obs_rms.count = float(len(obs))
@@ -87,6 +108,10 @@ def pretrain(
             vn.ret_rms.mean = float(run.mean())
             vn.ret_rms.var = float(run.var())
             vn.ret_rms.count = float(len(run))
+            r_scale = 1.0 / np.sqrt(vn.ret_rms.var + vn.epsilon)
+    elif vn is not None:  # a later DAgger round: the statistics of the first stay
+        x = vn.normalize_obs(obs)
+        if vn.norm_reward:
             r_scale = 1.0 / np.sqrt(vn.ret_rms.var + vn.epsilon)
     else:
         x = obs
@@ -160,4 +185,4 @@ def _mean_action(policy, obs):
     return policy.action_net(latent_pi)
 
 
-__all__ = ["collect", "pretrain"]
+__all__ = ["collect", "model_actor", "pretrain"]

@@ -158,6 +158,9 @@ def export(run: str, dest_stem: str, which: str = "best") -> dict:
         "train_wall_s": float(sum(t["wall_s"] for t in timing)) if timing else mon_t,
         "n_envs": cfg["n_envs"],
         "vec": cfg.get("vec"),
+        # the behaviour-cloning warm start (train.py --bc), whose wall time is not in
+        # train_wall_s
+        "bc": cfg.get("bc"),
     }
     os.makedirs(os.path.dirname(os.path.abspath(dest_stem)), exist_ok=True)
     shutil.copyfile(src, dest_stem + ".zip")

@@ -352,15 +352,12 @@ def run_batched(num_envs: int, steps: int, seed: int, step_diagnostics: bool = T
 
 
 def run_exact_aero(steps: int, seed: int) -> dict:
-    """The single env on the compiled path with exact lattice bases (fast_aero="exact",
-    knots along the moving shape) instead of the table: steps/s, wall and CPU."""
-    from morphgym.dynamics.fast import FastPath
-
-    env = gym.make("MorphingGullWing-v0")
+    """The single env with exact lattice bases (``aero="exact"``: bases built at knots
+    along the moving shape, through sim.step) instead of the table: steps/s, wall and
+    CPU."""
+    env = gym.make("MorphingGullWing-v0", aero="exact")
     env.reset(seed=seed)
     sim = env.unwrapped.sim
-    sim.fast = FastPath(sim)
-    env.unwrapped._stepper = None  # so that the env steps through sim.step (this path)
     rng = np.random.default_rng(seed)
     b0 = sim.fast.n_basis_builds
     t0 = time.perf_counter()
@@ -392,7 +389,22 @@ def _rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
 
 
-def run_memory(steps: int, seed: int, every: int = 100_000) -> dict:
+def run_memory(steps: int, seed: int) -> dict:
+    """:func:`memory_child` in a fresh process (this one holds every other bench's
+    envs and compiled loops)."""
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, __file__, "--memory-child", str(steps), "--seed", str(seed)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    if r.returncode:
+        raise RuntimeError(f"memory run failed:\n{r.stderr[-3000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def memory_child(steps: int, seed: int, every: int = 100_000) -> dict:
     """Resident memory of one env process over ``steps`` random-action steps (default
     settings, resets included), sampled every ``every`` steps."""
     env = gym.make("MorphingGullWing-v0")
@@ -426,7 +438,11 @@ def main(argv=None):
     ap.add_argument("--memory", type=int, default=0, metavar="STEPS",
                     help="also sample this process's resident memory over STEPS random-action "
                     "steps of one env (the issue's figure: 1000000)")  # fmt: skip
+    ap.add_argument("--memory-child", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.memory_child:
+        print(json.dumps(memory_child(args.memory_child, args.seed)))
+        return None
     res = {"default": run_env(args.steps, args.seed)}
     res["no_diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=False)
     res["kernel_split"] = kernel_split(args.seed)

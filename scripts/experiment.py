@@ -36,10 +36,24 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 CLASSICAL = ("trim_hold", "pid", "shaped")
+# the behaviour-cloning warm start of train.py --bc (agents/bc.py): 60k steps of pid, then
+# 3 DAgger rounds of 60k steps (the clone flies, pid labels), then 8192 PPO steps. pid's
+# antisymmetric gull commands reach +-0.7, so that channel's action scale is 0.75 (the
+# others keep the YAML's 0.25), with less exploration noise and gentler PPO updates
+BC_ARGS = [
+    "--bc", "pid", "--bc-steps", "60000", "--bc-dagger", "3", "--n-envs", "8", "--vec",
+    "batched", "--eval-episodes", "0", "--timesteps", "8192",
+    "--hyperparams", "learning_rate=1e-4", "clip_range=0.1", "n_epochs=5", "env_wrapper=None",
+    "action_scale=[0.75,0.25,0.25,0.25]",
+    "policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)",
+]  # fmt: skip
+# row: (algorithm, env kwargs of training, extra train.py arguments, run-name stem)
 RL = {
-    "ppo": ("ppo", {}),
-    "sac": ("sac", {}),
-    "ppo_inertia_only": ("ppo", {"model": "inertia_only"}),
+    "ppo": ("ppo", {}, [], "ppo"),
+    "sac": ("sac", {}, [], "sac"),
+    "ppo_inertia_only": ("ppo", {"model": "inertia_only"}, [], "ppo"),
+    "ppo_bc": ("ppo", {}, BC_ARGS, "ppo_bc"),
+    "ppo_bc_inertia_only": ("ppo", {"model": "inertia_only"}, BC_ARGS, "ppo_bc"),
 }
 SETTINGS = {"turn90": {"heading_change_deg": (90.0, 90.0)}, "default": {}}
 BASE = {"actuation": "antisymmetric", "model": "full"}
@@ -57,9 +71,9 @@ KEYS = (
 
 
 def run_dir(runs, row, seed):
-    algo, kw = RL[row]
+    _, kw, _, stem = RL[row]
     suffix = "_inertia_only" if kw.get("model") == "inertia_only" else ""
-    return os.path.join(runs, f"{algo}_antisymmetric{suffix}_s{seed}")
+    return os.path.join(runs, f"{stem}_antisymmetric{suffix}_s{seed}")
 
 
 def model_of(run):
@@ -71,7 +85,7 @@ def model_of(run):
 
 
 def train(runs, row, seed, timesteps):
-    algo, kw = RL[row]
+    algo, kw, extra, _ = RL[row]
     cmd = [
         sys.executable,
         os.path.join(ROOT, "train.py"),
@@ -85,9 +99,10 @@ def train(runs, row, seed, timesteps):
         runs,
         "--no-progress",
     ]
+    run = run_dir(runs, row, seed)
+    cmd += ["--run-name", os.path.basename(run), *extra]
     if kw:
         cmd += ["--env-kwargs"] + [f"{k}={v}" for k, v in kw.items()]
-    run = run_dir(runs, row, seed)
     if os.path.isdir(run):  # an interrupted run continues from its newest checkpoint
         cmd = [
             sys.executable,
