@@ -440,6 +440,10 @@ def main(argv=None):
                     "steps of one env (the issue's figure: 1000000)")  # fmt: skip
     ap.add_argument("--memory-child", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    for name in ("steps", "memory", "cold", "memory_child"):
+        v = getattr(args, name)
+        if v < (1 if name == "steps" else 0):
+            ap.error(f"--{name.replace('_', '-')} {v}: must be >= {1 if name == 'steps' else 0}")
     if args.memory_child:
         print(json.dumps(memory_child(args.memory_child, args.seed)))
         return None
