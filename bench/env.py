@@ -71,7 +71,9 @@ def run_env(steps: int, seed: int, **kw) -> dict:
     sim = u.sim
     t_build = _Timer(sim.fast, "_build")
     t_exact = _Timer(sim.eom, "_aero")
-    t_adv = _Timer(u, "_advance")  # the physics call (with the diagnostics when compiled)
+    # the physics call: with the table aero one compiled call for the whole step
+    # (actuators, RK4, diagnostics, observation, reward terms); else sim.step
+    t_adv = _Timer(u, "_fused_call" if u._fuse else "_advance")
     t_diag = _Timer(u, "_diagnostics")  # diagnostics outside it (not the compiled path)
     builds0 = sim.fast.n_basis_builds
     resets = 0
@@ -208,18 +210,24 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
 def env_python_overhead(steps: int, seed: int) -> dict:
     """The env's own Python per step (CPU time, best of 7 blocks).
 
-    ``_advance`` (the one physics call) is replaced by a stub returning a fixed flight
-    state, so that nothing but the env's code is timed; step_diagnostics off (the
-    diagnostics are physics); the bare env (no wrappers), then through gym.make's."""
+    The one compiled call of the step (``_fused_call``: actuators, RK4, diagnostics,
+    observation, reward terms and termination checks) is replaced by a stub that
+    reports a step gone well, so that nothing but the env's Python is timed: the
+    argument checks, the bookkeeping and the info dict. At default settings (the
+    diagnostics' ten info entries included), then with ``step_diagnostics=False``;
+    the bare env (no wrappers), and through gym.make's wrappers."""
     out = {}
-    for label, wrapped in (("bare", False), ("gym_make", True)):
-        env = gym.make("MorphingGullWing-v0", step_diagnostics=False)
+    for label, wrapped, diag in (("bare", False, True), ("gym_make", True, True),
+                                 ("bare_no_diagnostics", False, False)):  # fmt: skip
+        env = gym.make("MorphingGullWing-v0", step_diagnostics=diag)
         u = env.unwrapped
         stepper = env if wrapped else u
         env.reset(seed=seed)
         stepper.step(np.zeros(5, np.float32))
-        y_fixed = u._y.copy()
-        u._advance = lambda cmd, y=y_fixed, u=u: (y.copy(), u._t + u.dt, "ok", None)
+        if not u._fuse:
+            raise RuntimeError("the default env is expected to take the fused compiled step")
+        done = (0, 0, u.substeps, 0, 1.0)
+        u._fused_call = lambda a_in, a, cmd, k, u=u, d=done: (*d, u._t + u.dt, 0.0, 0.0)
         rng = np.random.default_rng(seed)
         acts = rng.uniform(-1, 1, (steps, 5)).astype(np.float32)
         pend = gym.make("Pendulum-v1").unwrapped
@@ -240,16 +248,18 @@ def env_python_overhead(steps: int, seed: int) -> dict:
             best_p = min(best_p, (time.process_time() - t0) / steps)
         out[label] = 1e6 * best
         out[f"pendulum_us_{label}"] = 1e6 * best_p
-    # the stub's own cost (a state copy) is in the figure: subtract it
+    # the stub's own cost (a lambda call building a tuple) is in the figure: subtract it
     stub = np.inf
+    f = u._fused_call
     for _ in range(7):
         t0 = time.process_time()
         for _ in range(steps):
-            y_fixed.copy()
+            f(None, None, None, 0)
         stub = min(stub, 1e6 * (time.process_time() - t0) / steps)
     out["stub_us"] = stub
     out["env_python_us"] = out["bare"] - stub
     out["env_python_via_gym_make_us"] = out["gym_make"] - stub
+    out["env_python_no_diagnostics_us"] = out["bare_no_diagnostics"] - stub
     out["env_python_in_pendulum_steps"] = out["env_python_us"] / out["pendulum_us_bare"]
     return out
 

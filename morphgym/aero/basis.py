@@ -90,11 +90,14 @@ def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
     M[2] = 2.0 * M2 + P5
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _parasite(x, Mp, cA, Jp):
     """Parasite drag 0.5 rho cd0 A |v| v and its moment about O at the panels Mp (3, P),
     v = -u_b + Mp x omega_b + Jp p (the Jp pass only for morph rates that are not 0).
-    Loops over panels without reductions, so that they vectorise (sqrt included)."""
+
+    The panel velocities are formed in passes without reductions and the drag is
+    summed in one reduction pass; fastmath lets that pass vectorise too (the sums
+    are reassociated: they differ from a serial sum by round-off, ~1e-16 relative)."""
     P = cA.shape[0]
     n = Jp.shape[1]
     f = np.empty((3, P))
@@ -112,29 +115,20 @@ def _parasite(x, Mp, cA, Jp):
         for c in range(3):
             for j in range(P):
                 f[c, j] += Jp[c, i, j] * pi
+    F0 = F1 = F2 = 0.0
+    M0 = M1 = M2 = 0.0
     for j in range(P):
         a, b, c = f[0, j], f[1, j], f[2, j]
         s = cA[j] * np.sqrt(a * a + b * b + c * c)
-        f[0, j] = s * a
-        f[1, j] = s * b
-        f[2, j] = s * c
-    return _parasite_sum(Mp, f)
-
-
-@njit(cache=True)
-def _parasite_sum(Mp, f):
-    """Total force and moment about O of the panel forces f (3, P) at Mp (3, P)."""
-    X, Y, Z = Mp[0], Mp[1], Mp[2]
-    F0 = F1 = F2 = 0.0
-    M0 = M1 = M2 = 0.0
-    for j in range(f.shape[1]):
-        f0, f1, f2 = f[0, j], f[1, j], f[2, j]
-        F0 += f0
-        F1 += f1
-        F2 += f2
-        M0 += Y[j] * f2 - Z[j] * f1
-        M1 += Z[j] * f0 - X[j] * f2
-        M2 += X[j] * f1 - Y[j] * f0
+        a *= s
+        b *= s
+        c *= s
+        F0 += a
+        F1 += b
+        F2 += c
+        M0 += Y[j] * c - Z[j] * b
+        M1 += Z[j] * a - X[j] * c
+        M2 += X[j] * b - Y[j] * a
     return F0, F1, F2, M0, M1, M2
 
 

@@ -122,7 +122,7 @@ def _stencil(nodes, start, m, t, w):
     return j0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
     """The tabulated basis at shape q (rad) and density rho into QF, QM (3, K, K),
     Jp (3, n, P), Mp (3, P), without allocating.
@@ -130,6 +130,11 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
     tab = :attr:`AeroTable.arrays`; ws = :func:`table_workspace`. Jp must be zero
     on entry where no morph variable moves a panel (only the moving entries are
     written). q outside the box is clipped to it (the hard stops keep it inside).
+
+    The pair tables are summed in float32, as they are stored: twice the lanes per
+    vector instruction, and half the bytes of a float64 accumulator to load and
+    store per pass, which bound the pass. The rounding this adds (~1e-7 of the peak
+    loads) is three orders below the table's interpolation error (``tol``).
     """
     nodes, noff, T, pairs, poff, pidx, pptr, PT, ptoff, Mp0 = tab
     W, J0, acc = ws
@@ -148,10 +153,13 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
             # four rows per pass over acc: the pass is bound by loads and stores of acc
             row_a = base + (J0[i] + a) * mj + J0[j]
             wa = W[i, a]
-            w0, w1, w2, w3 = wa * W[j, 0], wa * W[j, 1], wa * W[j, 2], wa * W[j, 3]
-            r0, r1, r2, r3 = T[row_a], T[row_a + 1], T[row_a + 2], T[row_a + 3]
+            w0 = np.float32(wa * W[j, 0])
+            w1 = np.float32(wa * W[j, 1])
+            w2 = np.float32(wa * W[j, 2])
+            w3 = np.float32(wa * W[j, 3])
             for r in range(L):
-                acc[r] += w0 * r0[r] + w1 * r1[r] + w2 * r2[r] + w3 * r3[r]
+                acc[r] += (w0 * T[row_a, r] + w1 * T[row_a + 1, r] + w2 * T[row_a + 2, r]
+                           + w3 * T[row_a + 3, r])  # fmt: skip
     K = QF.shape[1]
     r = 0
     for c in range(3):
@@ -192,8 +200,8 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
 @njit(cache=True)
 def table_workspace(n, L):
     """Scratch of :func:`table_basis_into`: weights (n, 4), stencil starts (n,), the
-    packed accumulator (L,)."""
-    return np.empty((n, 4)), np.empty(n, dtype=np.int64), np.empty(L)
+    packed accumulator (L,) float32."""
+    return np.empty((n, 4)), np.empty(n, dtype=np.int64), np.empty(L, dtype=np.float32)
 
 
 # ----------------------------------------------------------------- cache location

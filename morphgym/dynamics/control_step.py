@@ -226,7 +226,7 @@ def batch_buffers(N, n, L, ny, K, P):
         z((N, 6 + n)), z((N, 4, 3)),
         z((N, L, 3)), z((N, L, 3)), z((N, n), dtype=np.uint8),
         z((N, 5, ny)), z((N, ny)), z((N, n, 4)), z((N, n), dtype=np.int64),
-        z((N, packed_size(K))), z((N, n)), z((N, n + 1)), z((N, n)),
+        z((N, packed_size(K)), dtype=np.float32), z((N, n)), z((N, n + 1)), z((N, n)),
     )  # fmt: skip
 
 

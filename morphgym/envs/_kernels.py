@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
+from morphgym.dynamics.control_step import table_steps_diag, table_steps_diag_own
 from morphgym.envs import tasks as _tasks
 
 # observation scales (divisors); see the env docstring's observation table
@@ -194,3 +195,154 @@ def post_step_into(y, n, par, wind_e, q_mid, q_half, lever, prev_a, obs, aux, te
     aux[11] = et
     aux[12] = 1.0 if (abs(et) <= par[P_HTOL] and abs(dh) <= par[P_ATOL]) else 0.0
     return code
+
+
+@njit(cache=True)
+def profile_at(prf, t):
+    """(psi_ref, rate) of a :class:`~morphgym.envs.tasks.HeadingProfile` at t (s), from
+    its :attr:`~morphgym.envs.tasks.HeadingProfile.params`: the arithmetic of
+    :meth:`~morphgym.envs.tasks.HeadingProfile.at`, operation for operation."""
+    psi0, sign, D, a, r, tr, tc, start = (prf[0], prf[1], prf[2], prf[3], prf[4], prf[5],
+                                          prf[6], prf[7])  # fmt: skip
+    tau = t - start
+    if tau <= 0.0 or D == 0.0:
+        return psi0, 0.0
+    if tau < tr:
+        s, v = 0.5 * a * tau * tau, a * tau
+    elif tau < tr + tc:
+        s, v = 0.5 * r * tr + r * (tau - tr), r
+    elif tau < 2 * tr + tc:
+        u = 2 * tr + tc - tau
+        s, v = D - 0.5 * a * u * u, a * u
+    else:
+        s, v = D, 0.0
+    return psi0 + sign * s, sign * v
+
+
+@njit(cache=True)
+def _post_row(
+    y,
+    code,
+    done,
+    da_sq,
+    t_prev,
+    t0,
+    prf,
+    dt,
+    h,
+    n_sub,
+    cmd,
+    a_c,
+    par,
+    wind_e,
+    q_mid,
+    q_half,
+    lever,
+    obs,
+    aux,
+    terms,
+    rec_y,
+    rec_qc,
+    rec_thr,
+    rec_w,
+    rec_t,
+    k,
+):
+    """After a row's physics: time, history row k, reference at the step's own time,
+    :func:`post_step_into` and the reward (the terms summed in REWARD_TERMS order)."""
+    n = q_mid.shape[0]
+    t = t_prev + dt if done == n_sub else t_prev + done * h
+    for i in range(y.shape[0]):
+        rec_y[k, i] = y[i]
+    for i in range(n):
+        rec_qc[k, i] = cmd[i]
+    rec_thr[k] = cmd[n]
+    for i in range(3):
+        rec_w[k, i] = wind_e[i]
+    rec_t[k] = t
+    psi_ref, r_ref = profile_at(prf, t - t0)
+    par[P_PSIREF] = psi_ref
+    par[P_RREF] = r_ref
+    par[P_DASQ] = da_sq
+    par[P_SIMSTOP] = 0.0 if code == 0 else 1.0
+    pcode = post_step_into(y, n, par, wind_e, q_mid, q_half, lever, a_c, obs, aux, terms)
+    r = 0.0
+    for i in range(terms.shape[0]):
+        r += terms[i]
+    return pcode, r, t, psi_ref, r_ref
+
+
+@njit(cache=True)
+def fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y, t_prev,
+               t0, prf, dt, h, n_sub, act, thrust, mass, tab, rho, aero, env, envl, last,
+               diag_on, diag, par, wind_e, q_mid, q_half, lever, obs, aux, terms, rec,
+               k):  # fmt: skip
+    """The env's whole control step in one compiled call (constant wind):
+    :func:`command_into`, the physics of
+    :func:`morphgym.dynamics.control_step.table_steps_diag_own` on y in place, the
+    history row k, the reference heading at the step's end (prf: the profile's
+    params, t0 the episode's start) and :func:`post_step_into`, with the arithmetic
+    of the separate calls.
+
+    rec = (Y, QC, THR, W, T), the episode record, with row k inside it. Returns
+    (status, physics code, steps done, termination code, reward, t, psi_ref, r_ref):
+    status -1 for a non-finite action (nothing else done), else 0.
+    """
+    n = q_trim.shape[0]
+    da_sq = command_into(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd)
+    if da_sq < 0.0:
+        return -1, 0, 0, 0, 0.0, t_prev, 0.0, 0.0
+    code, done = table_steps_diag_own(y, cmd[:n], cmd[n], h, n_sub, act, thrust, mass, tab,
+                                      rho, aero, env, envl, last, diag_on, diag)  # fmt: skip
+    Y, QC, THR, W, T = rec
+    pcode, r, t, psi_ref, r_ref = _post_row(
+        y, code, done, da_sq, t_prev, t0, prf, dt, h, n_sub, cmd, a_c, par, wind_e, q_mid,
+        q_half, lever, obs, aux, terms, Y, QC, THR, W, T, k,
+    )  # fmt: skip
+    return 0, code, done, pcode, r, t, psi_ref, r_ref
+
+
+@njit(cache=True, parallel=True)
+def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y, T, T0, PRF, dt,
+                      h, n_sub, act, thrust, mass, tab, rho, cA, on, env, envl, BB, diag_on, D,
+                      PAR, wind_e, q_mid, q_half, lever, OBS, AUX, TERMS, RY, RQC, RTHR, RW, RT,
+                      KK, OI, OF):  # fmt: skip
+    """:func:`fused_step` for the rows k of N aircraft with run[k], in parallel over
+    the rows (numba threads); every per-row input and output is row k of an (N, ...)
+    array, BB = :func:`morphgym.dynamics.control_step.batch_buffers` (each row its
+    own scratch, so a row's arithmetic is exactly that of one env's step). OI (N, 4)
+    int64 receives (status, physics code, steps done, termination code), OF (N, 4)
+    (reward, t, psi_ref, r_ref); PREV[k] becomes the clipped action AC[k]."""
+    (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, Vl, Al, need, ks, yn, W, J0, acc,
+     qmid, last, pd) = BB  # fmt: skip
+    n = QT.shape[1]
+    for k in prange(Y.shape[0]):
+        if not run[k]:
+            continue
+        ck = CMD[k]
+        da_sq = command_into(ACT[k], QT[k], B, lo, hi, THT[k], thr_scale, PREV[k], AC[k], ck)
+        if da_sq < 0.0:
+            OI[k, 0] = -1
+            continue
+        aero = (QF[k], QM[k], Jp[k], cA, Mp[k], on)
+        cache = (X[k], Jo[k])
+        ws = (pd0[k], vec[k], Jdot[k], C[k], x[k], loads[k], Vl[k], Al[k], need[k])
+        bufs = (ws, ks[k], yn[k], (W[k], J0[k], acc[k]), qmid[k], last[k], pd[k])
+        code, done = table_steps_diag(Y[k], ck[:n], ck[n], h, n_sub, act, thrust, mass,
+                                      tab, rho, aero, env, cache, envl, bufs, diag_on,
+                                      D[k])  # fmt: skip
+        pcode, r, t, psi_ref, r_ref = _post_row(
+            Y[k], code, done, da_sq, T[k], T0[k], PRF[k], dt, h, n_sub, ck, AC[k], PAR[k],
+            wind_e, q_mid, q_half, lever, OBS[k], AUX[k], TERMS[k], RY[k], RQC[k], RTHR[k],
+            RW[k], RT[k], KK[k],
+        )  # fmt: skip
+        for i in range(AC.shape[1]):
+            PREV[k, i] = AC[k, i]
+        OI[k, 0] = 0
+        OI[k, 1] = code
+        OI[k, 2] = done
+        OI[k, 3] = pcode
+        OF[k, 0] = r
+        OF[k, 1] = t
+        OF[k, 2] = psi_ref
+        OF[k, 3] = r_ref

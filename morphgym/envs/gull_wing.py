@@ -557,6 +557,8 @@ class MorphingGullWingEnv(gym.Env):
         self._pre_command = None
         self._diag = np.zeros((10, 3))
         self._k = 0
+        self._fuse = False
+        self._trim_angles: dict = {}
 
     # ------------------------------------------------------------------ physics
     @property
@@ -718,6 +720,7 @@ class MorphingGullWingEnv(gym.Env):
         self.h_ref = float(h)
         self.profile = HeadingProfile(psi0, change, self.turn_rate, self.turn_accel,
                                       self.turn_start)  # fmt: skip
+        self._prf = self.profile.params
         self._q_trim = tr.state.q_cmd.copy()
         self._thr_trim = float(tr.state.throttle)
 
@@ -740,12 +743,23 @@ class MorphingGullWingEnv(gym.Env):
         self._in_tol = 0
         self._done = False
         cap = self.max_steps + 1
-        self._Y = np.zeros((cap, st.vector().shape[0]))
-        self._QC = np.zeros((cap, self.n))
-        self._THR = np.zeros(cap)
-        self._W = np.zeros((cap, 3))
-        self._T = np.zeros(cap)
+        if getattr(self, "_T", None) is None or self._T.shape[0] < cap:
+            self._Y = np.zeros((cap, st.vector().shape[0]))
+            self._QC = np.zeros((cap, self.n))
+            self._THR = np.zeros(cap)
+            self._W = np.zeros((cap, 3))
+            self._T = np.zeros(cap)
+        # else the last episode's record is overwritten (history() reads rows 0..k only)
+        self._rec = (self._Y, self._QC, self._THR, self._W, self._T)
         self._termination = None
+        # one compiled call per step: table aero, constant wind, and no per-instance
+        # physics (the batched env and the benchmark replace _advance)
+        self._fuse = (
+            self._stepper is not None
+            and self._stepper.sim is self.sim
+            and self.turb is None
+            and "_advance" not in vars(self)
+        )
         y = st.vector()
         self._record(y, st.q_cmd, st.throttle, wind0, st.t)
         par = np.zeros(K.N_PAR)
@@ -784,14 +798,14 @@ class MorphingGullWingEnv(gym.Env):
         if self._y is None:
             raise RuntimeError("step() before reset()")
         pre = self._pre_command
+        if pre is None and self._fuse:
+            return self._step_fused(action)
         if pre is None:
             a, cmd, da_sq = self._command(action)
         else:  # mapped already by the batched env, from this same action
             self._pre_command = None
             a, cmd, da_sq = pre
         n = self.n
-        q_cmd = cmd[:n]
-        thr = cmd[n]
         wind = self._wind  # held over the step (sampled at its start)
         if self.turb is not None:
             set_wind(self.sim, wind)
@@ -807,20 +821,71 @@ class MorphingGullWingEnv(gym.Env):
             yaw = math.atan2(2 * (qt[1] * qt[2] + qt[0] * qt[3]),
                              1 - 2 * (qt[2] * qt[2] + qt[3] * qt[3]))  # fmt: skip
             self._wind = self._wind_now(yaw)
-        self._record(y, q_cmd, thr, self._wind, t_abs)
+        self._record(y, cmd[:n], cmd[n], self._wind, t_abs)
         psi_ref, r_ref = self.profile.at(t)
         par = self._par
         par[K.P_PSIREF] = psi_ref
         par[K.P_RREF] = r_ref
         par[K.P_DASQ] = da_sq
         par[K.P_SIMSTOP] = 0.0 if status == "ok" else 1.0
-        obs_raw = self._obs
         code = K.post_step_into(
-            y, self.n, par, self._wind, self._q_mid, self._q_half, self._lever, a, obs_raw,
+            y, self.n, par, self._wind, self._q_mid, self._q_half, self._lever, a, self._obs,
             self._aux, self._terms,
         )  # fmt: skip
         self._prev_a = a
-        obs = self._output(obs_raw)
+        reward = 0.0
+        for v in self._terms.tolist():  # = tasks.total(terms): the terms in REWARD_TERMS order
+            reward += v
+        return self._finish(cmd, wind, t, psi_ref, r_ref, status, code, reward, diag)
+
+    def _step_fused(self, action):
+        """:meth:`step` through one compiled call (:func:`_kernels.fused_step`): the
+        table-aero path in constant wind, with the arithmetic of the separate calls."""
+        try:
+            a_in = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action={action!r}: expected {self._na} numbers") from None
+        if a_in.shape != self._act_shape:
+            raise ValueError(
+                f"action shape {a_in.shape}: expected {self._act_shape} "
+                f"({', '.join(self.action_names)})"
+            )
+        k = self._k + 1
+        if k >= self._T.shape[0]:
+            self._grow_record()
+        na = self._na
+        buf = np.empty(na + self.n + 1)  # a fresh clipped action and commands (kept)
+        a = buf[:na]
+        cmd = buf[na:]
+        ok, pc, done, code, reward, t_abs, psi_ref, r_ref = self._fused_call(a_in, a, cmd, k)
+        if ok < 0:
+            self._bad_action(a_in)
+        status = "ok" if pc == 0 else self._step_outcome(pc, done, self._y)[1]
+        self._k = k
+        self._t = t_abs
+        self._st_cmd = cmd
+        self._st = None
+        self._prev_a = a
+        return self._finish(cmd, self._wind, t_abs - self._t0, psi_ref, r_ref, status, code,
+                            reward, self._diag)  # fmt: skip
+
+    def _fused_call(self, a_in, a, cmd, k):
+        """The one compiled call of :meth:`_step_fused` (state, observation, reward
+        terms and record filled in place)."""
+        stp = self._stepper
+        fp = stp.fp
+        return K.fused_step(
+            a_in, self._q_trim, self._B, self.q_lo, self.q_hi, self._thr_trim, THROTTLE_SCALE,
+            self._prev_a, a, cmd, self._y, self._t, self._t0, self._prf, self.dt, stp.h,
+            self.substeps, fp.act,
+            fp.thrust, fp.mass, stp.tab, stp.rho, stp.aero, fp.env, fp.envl, stp.bufs[5],
+            self.step_diagnostics, self._diag, self._par, self._wind, self._q_mid,
+            self._q_half, self._lever, self._obs, self._aux, self._terms, self._rec, k,
+        )  # fmt: skip
+
+    def _finish(self, cmd, wind, t, psi_ref, r_ref, status, code, reward, diag):
+        """The step's return from the filled observation, aux and reward terms."""
+        obs = self._output(self._obs)
         V, alpha, beta, roll, pitch, yaw, e_psi, dh, climb, ratio, _, e_target, ok = (
             self._aux.tolist()
         )
@@ -831,11 +896,6 @@ class MorphingGullWingEnv(gym.Env):
             term, detail = self._termination_of(code, status, V, roll, pitch, dh, ratio)
         terminated = term is not None
         truncated = (not terminated) and self._k >= self.max_steps
-        tl = self._terms.tolist()
-        terms = dict(zip(REWARD_TERMS, tl, strict=True))
-        reward = 0.0
-        for v in tl:  # = tasks.total(terms): the terms in REWARD_TERMS order
-            reward += v
         self._in_tol = self._in_tol + 1 if ok else 0
         info = {
             "t": t,
@@ -857,7 +917,7 @@ class MorphingGullWingEnv(gym.Env):
             "peak_morph_velocity_ratio": self._peak_ratio,
             "commands": cmd,
             "wind_e": wind.copy(),
-            "reward_terms": terms,
+            "reward_terms": dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True)),
             "termination": term,
         }
         if terminated:
@@ -867,7 +927,8 @@ class MorphingGullWingEnv(gym.Env):
             if diag is not None:  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
                 info.update(zip(DIAG_KEYS, diag.copy(), strict=True))
             else:
-                d = self._diagnostics(y, q_cmd, thr)
+                n = self.n
+                d = self._diagnostics(self._y, cmd[:n], cmd[n])
                 for k in DIAG_KEYS:
                     info[k] = d[k]
         if terminated or truncated:
@@ -900,12 +961,14 @@ class MorphingGullWingEnv(gym.Env):
         da_sq = K.command_into(a, self._q_trim, self._B, self.q_lo, self.q_hi, self._thr_trim,
                                THROTTLE_SCALE, self._prev_a, a_c, cmd)  # fmt: skip
         if da_sq < 0.0:
-            bad = [
-                f"{self.action_names[i]} (index {i}) = {a[i]}"
-                for i in np.flatnonzero(~np.isfinite(a))
-            ]
-            raise ValueError(f"action: non-finite value in {', '.join(bad)}; must be finite")
+            self._bad_action(a)
         return a_c, cmd, da_sq
+
+    def _bad_action(self, a):
+        bad = [
+            f"{self.action_names[i]} (index {i}) = {a[i]}" for i in np.flatnonzero(~np.isfinite(a))
+        ]
+        raise ValueError(f"action: non-finite value in {', '.join(bad)}; must be finite")
 
     def _wind_now(self, psi: float) -> np.ndarray:
         if self.turb is None:
@@ -973,12 +1036,17 @@ class MorphingGullWingEnv(gym.Env):
             return _diag_dicts(*out)[0]
         return fast.diagnostics(y, q_cmd, thr)
 
+    def _grow_record(self):
+        """Double the episode record (stepped on past the episode's end)."""
+        for name in ("_Y", "_QC", "_THR", "_W", "_T"):
+            a = getattr(self, name)
+            setattr(self, name, np.concatenate((a, np.zeros_like(a))))
+        self._rec = (self._Y, self._QC, self._THR, self._W, self._T)
+
     def _record(self, y, q_cmd, thr, wind, t):
         k = self._k
-        if k >= self._T.shape[0]:  # stepped on past the episode's end: grow the record
-            for name in ("_Y", "_QC", "_THR", "_W", "_T"):
-                a = getattr(self, name)
-                setattr(self, name, np.concatenate((a, np.zeros_like(a))))
+        if k >= self._T.shape[0]:
+            self._grow_record()
         self._Y[k] = y
         self._QC[k] = q_cmd
         self._THR[k] = thr
@@ -992,8 +1060,10 @@ class MorphingGullWingEnv(gym.Env):
 
         s0 = tr.state
         P = PERTURB
-        alpha0 = math.atan2(s0.V_b[2], s0.V_b[0])
-        phi0, th0, _ = s0.euler
+        key = id(tr)  # trims are cached per airspeed: their angles with them
+        if key not in self._trim_angles:
+            self._trim_angles[key] = (math.atan2(s0.V_b[2], s0.V_b[0]), *s0.euler[:2])
+        alpha0, phi0, th0 = self._trim_angles[key]
         V = tr.airspeed + P["airspeed"] * pert[0]
         alpha = alpha0 + math.radians(P["alpha_deg"] * pert[1])
         beta = math.radians(P["beta_deg"] * pert[2])

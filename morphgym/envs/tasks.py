@@ -48,6 +48,16 @@ class HeadingProfile:
         return 2.0 * math.sqrt(D / accel)
 
     @property
+    def params(self):
+        """(psi0, sign, D, accel, rate, t_ramp, t_cruise, start_s) as a float64 array:
+        the profile for the compiled step (:func:`morphgym.envs._kernels.profile_at`,
+        the same arithmetic as :meth:`at`)."""
+        import numpy as np
+
+        return np.array([self.psi0, self.sign, self.D, self.a, self.r, self.t_ramp,
+                         self.t_cruise, self.start])  # fmt: skip
+
+    @property
     def target(self) -> float:
         return self.psi0 + self.change
 

@@ -1,15 +1,20 @@
 """Batched MorphingGullWing-v0: N aircraft per compiled control step.
 
 :class:`MorphingGullWingVectorEnv` is a :class:`gymnasium.vector.VectorEnv`
-whose physics is one call of
-:class:`~morphgym.dynamics.control_step.BatchTableStepper` (numba threads over
-the N aircraft, each row bit for bit the single env's compiled step). Everything
-else of a step (commands from actions, observation, reward, termination, info)
-is the single env's own code: each sub-env is a
-:class:`~morphgym.envs.gull_wing.MorphingGullWingEnv` whose ``_advance`` (the
-physics of one control step) is handed the batched result. So a batched
-trajectory equals that of N single envs (``gym.make_vec(...,
-vectorization_mode="sync")``) bit for bit (tests/env/test_vector_env.py).
+whose step is one call of :func:`morphgym.envs._kernels.fused_steps_batch`
+(numba threads over the N aircraft): per row the single env's compiled step
+(commands from the action, actuators, RK4 with the table aero, diagnostics,
+episode record, reference heading, observation, reward terms, termination
+checks), each row with its own buffers. Each sub-env is a
+:class:`~morphgym.envs.gull_wing.MorphingGullWingEnv` whose state, observation
+and record arrays are views of its row; the Python after the call is array
+arithmetic over the rows (rewards, flags, the vector ``info`` column by
+column), and per env only where an episode ends (that env's own code builds
+its final info) or restarts (its own reset). The per-env counters (step count,
+time, tracking) live in the rows between steps and reach a sub-env when it is
+asked for (:attr:`MorphingGullWingVectorEnv.envs`). So a batched trajectory
+equals that of N single envs (``gym.make_vec(..., vectorization_mode="sync")``)
+bit for bit (tests/env/test_vector_env.py).
 
 Autoreset: ``autoreset_mode="next_step"`` (default, as gymnasium's built-in
 vector envs): the step after an episode ends returns the reset observation with
@@ -32,7 +37,9 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from morphgym.envs.gull_wing import MorphingGullWingEnv
+from morphgym.envs import _kernels as K
+from morphgym.envs.gull_wing import DIAG_KEYS, THROTTLE_SCALE, MorphingGullWingEnv
+from morphgym.envs.tasks import REWARD_TERMS
 
 _MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
 
@@ -74,8 +81,9 @@ class MorphingGullWingVectorEnv(VectorEnv):
                 "allowed: None"
             )
         env_kwargs.pop("render_mode", None)
-        self.envs = [MorphingGullWingEnv(**env_kwargs) for _ in range(self.num_envs)]
-        e0 = self.envs[0]
+        self._envs = [MorphingGullWingEnv(**env_kwargs) for _ in range(self.num_envs)]
+        self._stale = False
+        e0 = self._envs[0]
         for name, bad in (
             ("integrator", e0.integrator != "rk4"),
             ("turbulence", e0.w20 > 0),
@@ -105,11 +113,10 @@ class MorphingGullWingVectorEnv(VectorEnv):
         if not isinstance(sim.fast, TableFastPath):
             raise ValueError("the batched env needs the compiled path with table aero")
         key = (None, None, e0.actuator_omega)
-        for i, e in enumerate(self.envs):
+        for e in self._envs:
             e.sim = sim
             e._stepper = sim.fast.stepper
             e._sim_key = key
-            e._advance = self._advance_of(i, e)
         self.sim = sim
         self.n_sub = e0.substeps
         self.stepper = BatchTableStepper(sim, self.num_envs, sim.fast.table, mesh=e0.mesh)
@@ -117,13 +124,44 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self.single_action_space = e0.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
+        N = self.num_envs
         n = e0.n
+        na = e0._na
         ny = 14 + 2 * n
-        self._Y = np.zeros((self.num_envs, ny))
-        self._QC = np.zeros((self.num_envs, n))
-        self._THR = np.zeros(self.num_envs)
-        self._pending: list = [None] * self.num_envs
-        self._cmds: list = [None] * self.num_envs
+        # the rows of every per-env array of the compiled step; each sub-env's own
+        # arrays are views of its row (bound again after each of its resets, _bind)
+        self._Y = np.zeros((N, ny))
+        self._ACT = np.zeros((N, na))
+        self._QT = np.zeros((N, n))
+        self._THT = np.zeros(N)
+        self._PREV = np.zeros((N, na))
+        self._AC = np.zeros((N, na))
+        self._CMD = np.zeros((N, n + 1))
+        self._T = np.zeros(N)
+        self._T0 = np.zeros(N)
+        self._PRF = np.zeros((N, 8))
+        self._PAR = np.zeros((N, K.N_PAR))
+        self._OBSR = np.zeros((N,) + e0.observation_space.shape, np.float32)
+        self._AUX = np.zeros((N, len(K.AUX)))
+        self._TERMS = np.zeros((N, len(REWARD_TERMS)))
+        self._D = np.zeros((N, 10, 3))
+        cap = max(e0.max_steps, self.max_episode_steps) + 1
+        self._RY = np.zeros((N, cap, ny))
+        self._RQC = np.zeros((N, cap, n))
+        self._RTHR = np.zeros((N, cap))
+        self._RW = np.zeros((N, cap, 3))
+        self._RT = np.zeros((N, cap))
+        self._KK = np.zeros(N, dtype=np.int64)
+        self._PEAK = np.zeros(N)
+        self._INTOL = np.zeros(N, dtype=np.int64)
+        self._OI = np.zeros((N, 4), dtype=np.int64)
+        self._OF = np.zeros((N, 4))
+        self._wind = np.array(e0.wind_e, dtype=float)
+        for i, e in enumerate(self._envs):
+            e._obs = self._OBSR[i]
+            e._aux = self._AUX[i]
+            e._terms = self._TERMS[i]
+            e._diag = self._D[i]
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._obs = np.zeros((self.num_envs,) + e0.observation_space.shape, np.float32)
@@ -133,49 +171,72 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self.final_infos: list = [None] * self.num_envs
         self.final_obs: list = [None] * self.num_envs
 
-    # ------------------------------------------------------------------ physics
-    def _advance_of(self, i, env):
-        """Sub-env i's physics: the batched result that step() prepared for it."""
+    # ------------------------------------------------------------------ rows
+    @property
+    def envs(self) -> list:
+        """The sub-envs, each brought up to date with its row first: between steps the
+        rows hold the per-env step count, time, command and tracking counters, and a
+        sub-env reads them only when asked for (this property, or a reset)."""
+        if self._stale:
+            self._sync()
+        return self._envs
 
-        def advance(cmd):
-            res = self._pending[i]
-            self._pending[i] = None
-            if res is None:  # not prepared (a direct env.step): its own step
-                return MorphingGullWingEnv._advance(env, cmd)
-            return res
+    def _sync(self):
+        for i, e in enumerate(self._envs):
+            self._sync_row(i, e)
+        self._stale = False
 
-        return advance
+    def _sync_row(self, i, e):
+        e._k = int(self._KK[i])
+        e._t = float(self._T[i])
+        e._st = None
+        e._st_cmd = self._CMD[i].copy()
+        e._peak_ratio = float(self._PEAK[i])
+        e._in_tol = int(self._INTOL[i])
 
-    def _batch(self, rows, actions):
-        """Run the compiled batch for ``rows`` and leave each row's physics result."""
-        if not rows:
-            return
-        n = self.envs[0].n
-        for e in self.envs:  # left over from a step that raised: never reused
-            e._pre_command = None
-        for i in rows:
-            e = self.envs[i]
-            a, cmd, da_sq = e._command(actions[i])  # raises ValueError on a bad action
-            self._cmds[i] = (a, cmd, da_sq)
-            self._Y[i] = e._y
-            self._QC[i] = cmd[:n]
-            self._THR[i] = cmd[n]
-        # rows not stepped here keep a valid copy of a stepped row (their result is unused)
-        j = rows[0]
-        stepped = set(rows)
-        for i in range(self.num_envs):
-            if i not in stepped:
-                self._Y[i] = self._Y[j]
-                self._QC[i] = self._QC[j]
-                self._THR[i] = self._THR[j]
-        diag_on = self.envs[0].step_diagnostics
-        codes, done = self.stepper.step(self._Y, self._QC, self._THR, self.n_sub, diag_on)
-        for i in rows:
-            e = self.envs[i]
-            y = self._Y[i].copy()
-            t, status = e._step_outcome(int(codes[i]), int(done[i]), y)
-            self._pending[i] = (y, t, status, self.stepper.diag[i])
-            e._pre_command = self._cmds[i]
+    def _bind(self, i):
+        """After sub-env i's reset: copy its episode state into row i and make its
+        arrays views of that row (the compiled step writes them in place)."""
+        e = self._envs[i]
+        self._Y[i] = e._y
+        e._y = self._Y[i]
+        self._PREV[i] = e._prev_a
+        e._prev_a = self._PREV[i]
+        self._PAR[i] = e._par
+        e._par = self._PAR[i]
+        self._QT[i] = e._q_trim
+        self._THT[i] = e._thr_trim
+        self._T[i] = e._t
+        self._T0[i] = e._t0
+        self._PRF[i] = e._prf
+        self._KK[i] = e._k
+        self._PEAK[i] = e._peak_ratio
+        self._INTOL[i] = e._in_tol
+        for name, R in (("_Y", self._RY), ("_QC", self._RQC), ("_THR", self._RTHR),
+                        ("_W", self._RW), ("_T", self._RT)):  # fmt: skip
+            R[i, 0] = getattr(e, name)[0]
+            setattr(e, name, R[i])
+        e._rec = (e._Y, e._QC, e._THR, e._W, e._T)
+
+    def _reset_row(self, i, **kw):
+        obs, info = self._envs[i].reset(**kw)
+        self._bind(i)
+        return obs, info
+
+    def _run(self, run, actions):
+        """The compiled step of the rows with run[i] (one numba-parallel call)."""
+        e0 = self._envs[0]
+        s = self.stepper.single
+        fp = s.fp
+        self._ACT[run] = actions[run]
+        K.fused_steps_batch(
+            run, self._ACT, self._QT, e0._B, e0.q_lo, e0.q_hi, self._THT, THROTTLE_SCALE,
+            self._PREV, self._AC, self._CMD, self._Y, self._T, self._T0, self._PRF, e0.dt, s.h,
+            self.n_sub, fp.act, fp.thrust, fp.mass, s.tab, s.rho, s.aero[3], True, fp.env,
+            fp.envl, self.stepper.B, e0.step_diagnostics, self._D, self._PAR, self._wind,
+            e0._q_mid, e0._q_half, e0._lever, self._OBSR, self._AUX, self._TERMS, self._RY,
+            self._RQC, self._RTHR, self._RW, self._RT, self._KK + 1, self._OI, self._OF,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed=None, options=None):
@@ -191,16 +252,22 @@ class MorphingGullWingVectorEnv(VectorEnv):
                 f"seed={seed!r}: allowed: None, an int, or a list of {self.num_envs} seeds"
             )
         super().reset(seed=seeds[0])  # the vector env's own np_random (unused by the envs)
-        for i, e in enumerate(self.envs):
-            self._obs[i], info = e.reset(seed=seeds[i], options=options)
+        obs = np.zeros_like(self._OBSR)
+        for i in range(self.num_envs):
+            obs[i], info = self._reset_row(i, seed=seeds[i], options=options)
             self.env_infos[i] = info
+        self._obs = obs
         self._autoreset[:] = False
         self._elapsed[:] = 0
-        return self._obs.copy(), self._stack_infos(self.env_infos)
+        return obs.copy(), self._stack_infos(self.env_infos)
 
     def step(self, actions):
         """One control step of every sub-env: (obs, rewards, terminations, truncations,
-        infos) arrays over the envs, with the autoreset of ``autoreset_mode``."""
+        infos) arrays over the envs, with the autoreset of ``autoreset_mode``.
+
+        The rows that step go through one compiled call; the Python that follows is
+        array arithmetic over the envs, and per env only where an episode ends or
+        restarts (that env's own code builds its info, as a single env's step)."""
         actions = np.asarray(actions, dtype=np.float64)
         N = self.num_envs
         if actions.shape != (N,) + self.single_action_space.shape:
@@ -208,35 +275,173 @@ class MorphingGullWingVectorEnv(VectorEnv):
                 f"actions shape {actions.shape}: expected {(N,) + self.single_action_space.shape}"
             )
         next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
-        rows = [i for i in range(N) if not (next_step and self._autoreset[i])]
-        self._batch(rows, actions)
-        rewards = np.zeros(N)
-        terms = np.zeros(N, dtype=bool)
-        truncs = np.zeros(N, dtype=bool)
-        row_infos: list = [None] * N
-        for i, e in enumerate(self.envs):
-            self.final_obs[i] = self.final_infos[i] = None
-            if next_step and self._autoreset[i]:
-                self._obs[i], info = e.reset()
-                self._elapsed[i] = 0
+        resetting = self._autoreset if next_step else np.zeros(N, dtype=bool)
+        run = ~resetting
+        fin = np.isfinite(actions).all(axis=1)
+        if not fin[run].all():
+            i = int(np.flatnonzero(run & ~fin)[0])
+            self._envs[i]._bad_action(actions[i])
+        self._run(run, actions)
+        OI, OF = self._OI, self._OF
+        aux = self._AUX
+        rewards = np.where(run, OF[:, 0], 0.0)
+        code = OI[:, 3]
+        k_new = self._KK + 1
+        terms = run & (code != 0)
+        self._elapsed[run] += 1
+        env_trunc = run & ~terms & (k_new >= self._envs[0].max_steps)
+        # gymnasium's TimeLimit truncates at its step count whether or not the env ended
+        truncs = env_trunc | (run & (self._elapsed >= self.max_episode_steps))
+        ended = terms | truncs
+        self.final_obs = [None] * N
+        self.final_infos = [None] * N
+        # per-env scalars after the step (as MorphingGullWingEnv._finish updates them)
+        peak_before = self._PEAK.copy()
+        intol_before = self._INTOL.copy()
+        ratio = aux[:, 9]
+        self._PEAK = np.where(run & (ratio > self._PEAK), ratio, self._PEAK)
+        self._INTOL = np.where(run, np.where(aux[:, 12] != 0.0, self._INTOL + 1, 0), self._INTOL)
+        t_prev = self._T.copy()
+        self._T = np.where(run, OF[:, 1], self._T)
+        self._KK = np.where(run, k_new, self._KK)
+        obs = self._OBSR.copy()
+        noisy = self._envs[0].sensor_noise > 0
+        special: dict = {}  # env -> its row of the vector info (as gymnasium adds it)
+        own: dict = {}  # env -> its own info (env_infos: the step's, or the reset's)
+        self._stale = True  # the sub-envs' scalars: synced when asked for (envs)
+        for i in np.flatnonzero(ended).tolist():
+            e = self._envs[i]
+            e._t = float(t_prev[i])
+            status = "ok" if OI[i, 1] == 0 else e._step_outcome(
+                int(OI[i, 1]), int(OI[i, 2]), e._y
+            )[1]  # fmt: skip
+            self._sync_row(i, e)
+            e._peak_ratio = float(peak_before[i])
+            e._in_tol = int(intol_before[i])
+            ob, _, _, _, info = e._finish(
+                e._st_cmd, self._wind, e._t - e._t0, float(OF[i, 2]), float(OF[i, 3]),
+                status, int(code[i]), float(OF[i, 0]), self._D[i] if e.step_diagnostics
+                else None,
+            )  # fmt: skip
+            obs[i] = ob
+            if next_step:
+                special[i] = own[i] = info
             else:
-                obs, r, te, tr, info = e.step(actions[i])
-                self._elapsed[i] += 1
-                if self._elapsed[i] >= self.max_episode_steps:
-                    tr = True  # gymnasium's TimeLimit
-                self._obs[i], rewards[i], terms[i], truncs[i] = obs, r, te, tr
-                if not next_step and (te or tr):
-                    self.final_obs[i], self.final_infos[i] = obs, info
-                    self._obs[i], info = e.reset()
-                    self._elapsed[i] = 0
-                    # as gymnasium adds them: the final pair, then the reset info over it
-                    row_infos[i] = {"final_obs": obs, "final_info": self.final_infos[i], **info}
-            self.env_infos[i] = info
-            if row_infos[i] is None:
-                row_infos[i] = info
-        self._autoreset = terms | truncs
-        infos = self._stack_infos(row_infos) if self.batch_infos else {}
-        return self._obs.copy(), rewards, terms, truncs, infos
+                self.final_obs[i], self.final_infos[i] = ob, info
+                obs[i], own[i] = self._reset_row(i)
+                self._elapsed[i] = 0
+                # as gymnasium adds them: the final pair, then the reset info over it
+                special[i] = {"final_obs": ob, "final_info": info, **own[i]}
+        if noisy:  # each env's own noise draws, as its step makes them
+            for i in np.flatnonzero(run & ~ended).tolist():
+                obs[i] = self._envs[i]._output(self._OBSR[i])
+        for i in np.flatnonzero(resetting).tolist():
+            obs[i], special[i] = self._reset_row(i)
+            own[i] = special[i]
+            self._elapsed[i] = 0
+        normal = run & ~ended
+        infos = self._vector_info(normal, special, own)
+        self._autoreset = ended.copy()
+        self._obs = obs
+        return obs.copy(), rewards, terms, truncs, infos
+
+    def _row_info(self, i) -> dict:
+        """Sub-env i's step info from the rows (a step that did not end its episode)."""
+        e = self._envs[i]
+        aux = self._AUX[i].tolist()
+        V = aux[0]
+        info = {
+            "t": float(self._T[i]) - e._t0,
+            "psi_ref": float(self._OF[i, 2]),
+            "r_ref": float(self._OF[i, 3]),
+            "heading": aux[5],
+            "heading_target": e.profile.target,
+            "heading_error": aux[6],
+            "heading_error_target": aux[11],
+            "altitude_error": aux[7],
+            "airspeed_error": V - e.V_ref,
+            "alpha": aux[1],
+            "beta": aux[2],
+            "airspeed": V,
+            "roll": aux[3],
+            "pitch": aux[4],
+            "climb_rate": aux[8],
+            "morph_velocity_ratio": aux[9],
+            "peak_morph_velocity_ratio": float(self._PEAK[i]),
+            "commands": self._CMD[i].copy(),
+            "wind_e": self._wind.copy(),
+            "reward_terms": dict(zip(REWARD_TERMS, self._TERMS[i].tolist(), strict=True)),
+            "termination": None,
+        }
+        if e.step_diagnostics:
+            info.update(zip(DIAG_KEYS, self._D[i].copy(), strict=True))
+        return info
+
+    def _vector_info(self, normal, special, own) -> dict:
+        """Gymnasium's vector info (``VectorEnv._add_info`` over the envs in order) from
+        the rows: the steps that did not end an episode as arrays over the envs (zero
+        and unmasked elsewhere, as ``_add_info`` leaves them), then each other env's
+        own info dict through ``_add_info``. With ``batch_infos`` off (the SB3
+        adapter) only ``env_infos`` (a dict per env) is made."""
+        N = self.num_envs
+        if not self.batch_infos:
+            for i in np.flatnonzero(normal).tolist():
+                self.env_infos[i] = self._row_info(i)
+            for i, d in own.items():
+                self.env_infos[i] = d
+            return {}
+        out: dict = {}
+        if normal.any():
+            off = ~normal
+            aux = self._AUX
+
+            def col(v):
+                v = np.array(v, dtype=np.float64)
+                v[off] = 0.0
+                return v
+
+            e_t0 = self._T0
+            target = self._PAR[:, K.P_TARGET]
+            V = aux[:, 0]
+            cols = {
+                "t": self._T - e_t0,
+                "psi_ref": self._OF[:, 2],
+                "r_ref": self._OF[:, 3],
+                "heading": aux[:, 5],
+                "heading_target": target,
+                "heading_error": aux[:, 6],
+                "heading_error_target": aux[:, 11],
+                "altitude_error": aux[:, 7],
+                "airspeed_error": V - self._PAR[:, K.P_VREF],
+                "alpha": aux[:, 1],
+                "beta": aux[:, 2],
+                "airspeed": V,
+                "roll": aux[:, 3],
+                "pitch": aux[:, 4],
+                "climb_rate": aux[:, 8],
+                "morph_velocity_ratio": aux[:, 9],
+                "peak_morph_velocity_ratio": self._PEAK,
+                "commands": self._CMD,
+                "wind_e": np.broadcast_to(self._wind, (N, 3)),
+            }
+            for key, v in cols.items():
+                out[key] = col(v)
+                out[f"_{key}"] = normal.copy()
+            rt = {}
+            for j, name in enumerate(REWARD_TERMS):
+                rt[name] = col(self._TERMS[:, j])
+                rt[f"_{name}"] = normal.copy()
+            out["reward_terms"] = rt
+            out["_reward_terms"] = normal.copy()
+            out["termination"] = np.full(N, None, dtype=object)
+            out["_termination"] = normal.copy()
+            if self._envs[0].step_diagnostics:
+                for j, key in enumerate(DIAG_KEYS):
+                    out[key] = col(self._D[:, j])
+                    out[f"_{key}"] = normal.copy()
+        for i in sorted(special):
+            out = self._add_info(out, special[i], i)
+        return out
 
     def _stack_infos(self, rows: list) -> dict:
         """Gymnasium's vector info (``VectorEnv._add_info`` over the envs in order: per
@@ -278,7 +483,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         return out
 
     def close_extras(self, **kwargs):
-        for e in self.envs:
+        for e in self._envs:
             e.close()
 
 

@@ -1,11 +1,14 @@
 """The env's compiled control step (one numba call per env.step, tabulated aero)
-against the same env stepped through Simulator.step, and the ``aero`` kwarg."""
+against the same env stepped through Simulator.step and through the separate
+compiled calls, the compiled reference heading, and the ``aero`` kwarg."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import morphgym  # noqa: F401
+from morphgym.envs._kernels import profile_at
+from morphgym.envs.tasks import HeadingProfile
 
 ID = "MorphingGullWing-v0"
 KEYS = ("M1", "M2", "M3", "M4", "F1", "F2", "F3", "F4", "F_aero_b", "M_aero_b")
@@ -38,6 +41,7 @@ def test_compiled_step_equals_sim_step_bit_for_bit(kw):
     fast.reset(seed=0)
     assert fast.unwrapped._stepper is not None
     slow.unwrapped._stepper = None  # through sim.step
+    slow.unwrapped._fuse = False
     r1, y1 = _rollout(fast, A, 5)
     r2, y2 = _rollout(slow, A, 5)
     assert len(r1) == len(r2) > 50
@@ -71,3 +75,53 @@ def test_aero_exact_kwarg():
     assert np.abs(ye[10:13] - yt[10:13]).max() < 2e-3  # rad/s
     with pytest.raises(ValueError, match="aero"):
         gym.make(ID, aero="lookup")
+
+
+def _full_rollout(env, actions, fuse):
+    u = env.unwrapped
+    out = []
+    env.reset(seed=5)
+    u._fuse = u._fuse and fuse
+    for a in actions:
+        obs, r, te, tr, info = env.step(a)
+        out.append((obs, r, te, tr, info))
+        if te or tr:
+            env.reset()
+            u._fuse = u._fuse and fuse
+    k = u._k + 1  # the last episode's record (the one History is made of)
+    return out, [r[:k].copy() for r in (u._Y, u._QC, u._THR, u._W, u._T)]
+
+
+@pytest.mark.parametrize("kw", [{}, {"actuation": "antisymmetric", "step_diagnostics": False}])
+def test_fused_step_equals_separate_calls_bit_for_bit(kw):
+    """The one-call step (commands, physics, record, reference, observation, reward)
+    against the same arithmetic as separate calls (command_into, the compiled physics,
+    post_step_into): every return and info entry, through terminations and resets
+    (the envelope stops some steps early), and the episode history."""
+    na = 4 if kw.get("actuation") else 5
+    A = np.random.default_rng(3).uniform(-1.3, 1.3, (700, na)).astype(np.float32)
+    one, h1 = _full_rollout(gym.make(ID, **kw), A, True)
+    sep, h2 = _full_rollout(gym.make(ID, **kw), A, False)
+    ends = 0
+    for (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) in zip(one, sep, strict=True):
+        np.testing.assert_array_equal(o1, o2)
+        assert (r1, te1, tr1) == (r2, te2, tr2)
+        assert set(i1) == set(i2)
+        for k in i1:
+            np.testing.assert_array_equal(np.asarray(i1[k], dtype=object),
+                                          np.asarray(i2[k], dtype=object), err_msg=k)  # fmt: skip
+        ends += te1 or tr1
+    assert ends >= 5
+    for a, b in zip(h1, h2, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_compiled_profile_equals_heading_profile():
+    """profile_at (in the compiled step) returns HeadingProfile.at's numbers exactly,
+    trapezoidal and triangular profiles, either sign, before, during and after."""
+    rng = np.random.default_rng(0)
+    for change, rate, accel, start in ((1.2, 0.3, 0.2, 1.0), (-0.2, 0.5, 0.3, 0.0),
+                                       (0.0, 0.3, 0.2, 0.5), (-2.0, 0.25, 0.15, 2.0)):  # fmt: skip
+        p = HeadingProfile(0.7, change, rate, accel, start)
+        for t in np.concatenate([rng.uniform(-1.0, 40.0, 300), [start, p.duration + start]]):
+            assert profile_at(p.params, float(t)) == p.at(float(t))

@@ -81,6 +81,27 @@ def test_reset_seeds_are_seed_plus_i_and_next_step_ignores_the_action():
     assert info2["t"].tolist() == [0.0, 0.0]  # the reset info
 
 
+def test_sub_envs_read_their_rows_when_asked_for():
+    """Between steps the batched env keeps the per-env counters in its rows; a sub-env
+    reached through ``envs`` has its step count, time, state, command and episode
+    record, equal to a single env stepped with the same actions (its history too)."""
+    vec = MorphingGullWingVectorEnv(num_envs=2, **KW)
+    single = gym.make(ID, **KW)
+    vec.reset(seed=3)
+    single.reset(seed=4)
+    A = np.random.default_rng(2).uniform(-1.0, 1.0, (10, 2, 5)).astype(np.float32)
+    for a in A:
+        vec.step(a)
+        single.step(a[1])
+    e, s = vec.envs[1], single.unwrapped
+    assert (e._k, e._t, e._in_tol, e._peak_ratio) == (s._k, s._t, s._in_tol, s._peak_ratio)
+    np.testing.assert_array_equal(e._state.vector(), s._state.vector())
+    np.testing.assert_array_equal(e._state.q_cmd, s._state.q_cmd)
+    h1, h2 = e.history(), s.history()
+    np.testing.assert_array_equal(h1.t, h2.t)
+    np.testing.assert_array_equal(h1.q, h2.q)
+
+
 def test_sb3_adapter_same_step_reset_and_time_limit():
     """SB3 semantics (as DummyVecEnv): on a done, the returned observation is the reset
     one, info['terminal_observation'] the last one, TimeLimit.truncated for a time-limit
