@@ -3,18 +3,19 @@
     python bench/env.py [--steps N] [--json FILE] [--cold WORKERS] [--memory STEPS]
 
 Default settings, one process. Reports steps/s and the share of the step spent in
-``Simulator.step`` (the physics call: aerodynamics, equations of motion and
-integration; with the default tabulated aero these run in one compiled kernel
-and are not separable by timing calls, so lattice work, basis builds and exact
-solves, is reported wherever it happens), in the per-step diagnostics (M1-M4,
-loads: one more right-hand side), and in the Python outside both (the env's and
-gymnasium's wrappers'), with gymnasium's
-Pendulum-v1 timed in the same run as a yardstick. The same is repeated with
-``step_diagnostics=False``. The env's own Python is then measured exactly with
-the physics call stubbed out (``env_python_us_per_step``). Then the batched env
-(``gym.make_vec(..., vectorization_mode="vector_entry_point")``, N = 64:
-``batched_steps_per_s``) and the single env with exact lattice bases instead of
-the table (``exact_steps_per_s``), each with CPU time beside wall time.
+the physics call (with the default tabulated aero, the env's one compiled call per
+step: commands, actuators, RK4, diagnostics, observation, reward terms and
+termination checks; with ``aero="exact"``, ``Simulator.step``, whose lattice work,
+basis builds and exact solves are reported wherever they happen) and in the Python
+outside it (the env's and gymnasium's wrappers', and this loop's action draws),
+with gymnasium's Pendulum-v1 timed in the same run as a yardstick. The same is
+repeated with ``step_diagnostics=False``. The env's own Python is then measured
+exactly with the compiled call stubbed out (``env_python_us_per_step``), and the
+compiled call is split inside numba (table evaluations, right-hand sides, the cost
+of calling it). Then the batched env (``gym.make_vec(...,
+vectorization_mode="vector_entry_point")``, N = 64: ``batched_steps_per_s``) and the
+single env with exact lattice bases instead of the table (``exact_steps_per_s``),
+each with CPU time beside wall time.
 """
 
 from __future__ import annotations
@@ -194,9 +195,21 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
     for k in range(reps):
         stp.step_diag(y0.copy(), Q[k], 0.5, u.substeps, d)
     call_us = 1e6 * (time.perf_counter() - t0) / reps
+    # the env's one compiled call, returning at its action check (a non-finite action):
+    # what calling it from Python costs before any arithmetic (its ~60 array arguments
+    # are type-checked and unboxed at every call)
+    na = u._na
+    buf = np.empty(na + n + 1)
+    bad = np.full(na, np.nan)
+    u._fused_call(bad, buf[:na], buf[na:], 1)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        u._fused_call(bad, buf[:na], buf[na:], 1)
+    dispatch_us = 1e6 * (time.perf_counter() - t0) / reps
     m = u.substeps
     env.close()
     return {
+        "fused_call_dispatch_us": dispatch_us,
         "table_eval_us": table_us,
         "rhs_moving_us": rhs_us,
         "compiled_step_us": step_us,
@@ -465,7 +478,8 @@ def main(argv=None):
     res["pendulum_steps_per_s"], res["pendulum_steps_per_cpu_s"] = run_pendulum(20000, args.seed)
     res["steps_per_s"] = res["default"]["steps_per_s"]
     res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
-    res["batched_64"] = run_batched(64, max(1, args.steps // 64), args.seed)
+    # N x steps / 16 env steps: a few seconds, episodes ending and restarting throughout
+    res["batched_64"] = run_batched(64, max(1, args.steps // 16), args.seed)
     res["batched_steps_per_s"] = res["batched_64"]["steps_per_s"]
     res["batched_steps_per_cpu_s"] = res["batched_64"]["steps_per_cpu_s"]
     res["exact_aero"] = run_exact_aero(max(20, args.steps // 10), args.seed)
@@ -492,12 +506,14 @@ def main(argv=None):
         f"{ks['table_eval_us']:.1f} us x (substeps + 1) = {100 * ks['table_share_of_step']:.0f}%, "
         f"EOM right-hand side {ks['rhs_moving_us']:.1f} us x (4 substeps + 1) = "
         f"{100 * ks['rhs_share_of_step']:.0f}%; called from Python {ks['call_from_python_us']:.0f}"
-        f" us (argument unboxing {ks['call_overhead_us']:.0f} us)"
+        f" us (argument unboxing {ks['call_overhead_us']:.0f} us); the env's one call "
+        f"returning at once {ks['fused_call_dispatch_us']:.1f} us"
     )
     po = res["python_overhead"]
     print(
         f"env's own Python around the physics call: {po['env_python_us']:.1f} us/step "
-        f"({po['env_python_via_gym_make_us']:.1f} us through gym.make's wrappers); "
+        f"({po['env_python_via_gym_make_us']:.1f} us through gym.make's wrappers, "
+        f"{po['env_python_no_diagnostics_us']:.1f} us with step_diagnostics=False); "
         f"a bare Pendulum-v1 step {po['pendulum_us_bare']:.1f} us in the same run "
         f"(ratio {po['env_python_in_pendulum_steps']:.2f})"
     )

@@ -86,7 +86,8 @@ def pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, out):
 def _variant_terms(q, p, mass):
     """(J (3, 3), d, dd, h_rel (3,)) of the EOM variant at shape q and rates p: the
     terms of its momenta. mass as in :func:`hard_stops`."""
-    parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model = mass
+    # the compiled path's tuple carries a 13th entry, the body moments (unused here)
+    parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model = mass[:12]
     n = q.shape[0]
     d = np.zeros(3)
     dd = np.zeros(3)

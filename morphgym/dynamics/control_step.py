@@ -206,12 +206,16 @@ def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on,
     so a row's arithmetic is exactly that of a single :class:`TableStepper`)."""
     (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, Vl, Al, need, ks, yn, W, J0, acc,
      qmid, last, pd) = B  # fmt: skip
+    # a parallel loop cannot capture a nested tuple: the body moments travel apart
+    m12 = mass[:12]
+    bm0, bm1, bm2 = mass[12]
     for k in prange(Y.shape[0]):
+        mass_k = m12 + ((bm0, bm1, bm2),)
         aero = (QF[k], QM[k], Jp[k], cA, Mp[k], on)
         cache = (X[k], Jo[k])
         ws = (pd0[k], vec[k], Jdot[k], C[k], x[k], loads[k], Vl[k], Al[k], need[k])
         bufs = (ws, ks[k], yn[k], (W[k], J0[k], acc[k]), qmid[k], last[k], pd[k])
-        c, d = table_steps_diag(Y[k], QC[k], THR[k], h, n_sub, act, thrust, mass, tab, rho,
+        c, d = table_steps_diag(Y[k], QC[k], THR[k], h, n_sub, act, thrust, mass_k, tab, rho,
                                 aero, env, cache, envl, bufs, diag_on, D[k])  # fmt: skip
         codes[k] = c
         done[k] = d
@@ -305,3 +309,108 @@ _EMPTY_TAB = (
     np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64),
     np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((3, 0)),
 )  # fmt: skip
+
+
+# ------------------------------------------------------------------ packed arguments
+# Calling a compiled function from Python type-checks and unboxes every array it is
+# given (about 0.3 us each on this machine); the control step's model is ~37 arrays.
+# Packed, it is five: float64, int64, uint8 and float32 data and an int64 layout, from
+# which pack_unpack rebuilds the same tuples inside the compiled code (views, no copies).
+def pack_step_model(stepper) -> tuple:
+    """(F, Ix, U8, T32, meta, S): the compiled step's model of a :class:`TableStepper`
+    (act, thrust, mass, tab, aero with its own basis scratch, envl, the last-shape
+    record) packed for :func:`unpack_step_model`. The wind is not in it: the callers
+    pass their own (so that a changed wind needs no repacking)."""
+    fp = stepper.fp
+    act, thrust, mass, env, envl = fp.act, fp.thrust, fp.mass, fp.env, fp.envl
+    parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model, bm = mass
+    nodes, noff, T, pairs, poff, pidx, pptr, PT, ptoff, Mp0 = stepper.tab
+    QF, QM, Jp, cA, Mp, on = stepper.aero
+    fparts = [*act, thrust[2], thrust[3], axis, hinge, gains, X0, m, J_ref, bm[0], bm[1],
+              bm[2], nodes, PT, Mp0, QF, QM, Jp, cA, Mp, env[0],
+              np.zeros(stepper.n + 1)]  # fmt: skip
+    F = np.concatenate([np.ascontiguousarray(a, dtype=np.float64).ravel() for a in fparts])
+    ints = (parent, body, noff, pairs, poff, pidx, pptr, ptoff)
+    Ix = np.concatenate([np.asarray(a, dtype=np.int64).ravel() for a in ints])
+    U8 = np.ascontiguousarray(coupled, dtype=np.uint8)
+    T32 = np.ascontiguousarray(T, dtype=np.float32)
+    n = stepper.n
+    meta = np.array([n, parent.shape[0], X0.shape[0], bm[0].shape[0], QF.shape[1],
+                     cA.shape[0], nodes.shape[0], pairs.shape[0], pidx.shape[0],
+                     PT.shape[0], int(model), int(bool(on))], dtype=np.int64)  # fmt: skip
+    S = np.array([thrust[0], thrust[1], delta, m_tot, float(env[2]), float(env[3]),
+                  *[float(v) for v in envl], stepper.rho])  # fmt: skip
+    return F, Ix, U8, T32, meta, S
+
+
+@njit(cache=True)
+def _cut(F, o, k):
+    return F[o : o + k], o + k
+
+
+@njit(cache=True)
+def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
+    """The tuples of :func:`pack_step_model` rebuilt as views: (act, thrust, mass, tab,
+    aero, env, envl, last, rho), env with the given wind_e."""
+    n, nj, L, nb, K, P, nn, npair, npidx, nPT, model, on = (
+        meta[0], meta[1], meta[2], meta[3], meta[4], meta[5], meta[6], meta[7], meta[8],
+        meta[9], meta[10], meta[11],
+    )  # fmt: skip
+    o = 0
+    a0, o = _cut(F, o, n)
+    a1, o = _cut(F, o, n)
+    a2, o = _cut(F, o, n)
+    a3, o = _cut(F, o, n)
+    a4, o = _cut(F, o, n)
+    dir_b, o = _cut(F, o, 3)
+    point_b, o = _cut(F, o, 3)
+    x, o = _cut(F, o, 3 * nj)
+    axis = x.reshape((nj, 3))
+    x, o = _cut(F, o, 3 * nj)
+    hinge = x.reshape((nj, 3))
+    x, o = _cut(F, o, nj * n)
+    gains = x.reshape((nj, n))
+    x, o = _cut(F, o, 3 * L)
+    X0 = x.reshape((L, 3))
+    m, o = _cut(F, o, L)
+    x, o = _cut(F, o, 9)
+    J_ref = x.reshape((3, 3))
+    bm0, o = _cut(F, o, nb)
+    x, o = _cut(F, o, 3 * nb)
+    bm1 = x.reshape((nb, 3))
+    x, o = _cut(F, o, 9 * nb)
+    bm2 = x.reshape((nb, 3, 3))
+    nodes, o = _cut(F, o, nn)
+    PT, o = _cut(F, o, nPT)
+    x, o = _cut(F, o, 3 * P)
+    Mp0 = x.reshape((3, P))
+    x, o = _cut(F, o, 3 * K * K)
+    QF = x.reshape((3, K, K))
+    x, o = _cut(F, o, 3 * K * K)
+    QM = x.reshape((3, K, K))
+    x, o = _cut(F, o, 3 * n * P)
+    Jp = x.reshape((3, n, P))
+    cA, o = _cut(F, o, P)
+    x, o = _cut(F, o, 3 * P)
+    Mp = x.reshape((3, P))
+    g_e, o = _cut(F, o, 3)
+    last, o = _cut(F, o, n + 1)
+    i = 0
+    parent, i = _cut(Ix, i, nj)
+    body, i = _cut(Ix, i, L)
+    noff, i = _cut(Ix, i, n + 1)
+    x, i = _cut(Ix, i, 2 * npair)
+    pairs = x.reshape((npair, 2))
+    poff, i = _cut(Ix, i, npair)
+    pidx, i = _cut(Ix, i, npidx)
+    pptr, i = _cut(Ix, i, n + 1)
+    ptoff, i = _cut(Ix, i, n)
+    act = (a0, a1, a2, a3, a4)
+    thrust = (S[0], S[1], dir_b, point_b)
+    mass = (parent, axis, hinge, gains, X0, body, m, U8, S[2], S[3], J_ref, model,
+            (bm0, bm1, bm2))  # fmt: skip
+    tab = (nodes, noff, T32, pairs, poff, pidx, pptr, PT, ptoff, Mp0)
+    aero = (QF, QM, Jp, cA, Mp, on != 0)
+    env = (g_e, wind_e, S[4] != 0.0, S[5] != 0.0)
+    envl = (S[6], S[7], S[8], S[9], S[10], S[11] != 0.0)
+    return act, thrust, mass, tab, aero, env, envl, last, S[12]

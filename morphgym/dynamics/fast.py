@@ -26,7 +26,7 @@ from numba import njit
 from morphgym.aero.basis import basis_loads_into, direct_basis
 from morphgym.dynamics.actuators import hard_stops, pdot_into
 from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
-from morphgym.dynamics.mass import body_mass_rates
+from morphgym.dynamics.mass import body_mass_rates_moments, body_moments
 
 
 @njit(cache=True)
@@ -54,11 +54,13 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     """ydot (filled in place) of the morphing EOM with the frozen-shape aero basis.
 
     act = (omega, zeta, lower, upper, rate_limit); thrust = (T_max, tau, dir_b, point_b);
-    mass = (parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model)
-    (delta 0: the analytic derivatives used here, also by the hard stops);
+    mass = (parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model,
+    body moments) (delta 0: the analytic derivatives used here, also by the hard stops;
+    the body moments of :func:`~morphgym.dynamics.mass.body_moments`);
     aero = (QF, QM, Jp, cA, Mp, on); env = (g_e, wind_e, gravity_on, thrust_on);
-    cache = (X (L, 3), Jo (3, 3)) receive the lump positions and the inertia about O
-    (:func:`~morphgym.dynamics.mass.body_mass_rates`);
+    cache = (X (L, 3), Jo (3, 3)): Jo receives the inertia about O
+    (:func:`~morphgym.dynamics.mass.body_mass_rates_moments`; X is kept for the
+    callers' layout, the lumps are not moved);
     ws = :func:`workspace` (its arrays hold this evaluation's intermediate results).
     Returns J (3, 3), the inertia about O used. No heap allocation: this runs at
     every stage of every step.
@@ -66,7 +68,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     n = qc.shape[0]
     omega, zeta, lower, upper, rate_limit = act
     T_max, tau, dir_b, point_b = thrust
-    parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model = mass
+    parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model, bm = mass
     QF, QM, Jp, cA, Mp, aero_on = aero
     g_e, wind_e, gravity_on, thrust_on = env
     X, Jo = cache
@@ -87,7 +89,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
         # body-level sums (docs/design.md section 9, item 3): the lumps' derivative
         # tables would cost ten times as much and a moving shape needs them anew at
         # every stage
-        body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, vec, Jdot)
+        body_mass_rates_moments(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot)
         if model == 1:  # inertia_only: Jdot only (CM held at O, no h_rel terms)
             vec[:, :] = 0.0
         J = Jo
@@ -568,6 +570,7 @@ class FastPath:
             float(mm.mass),
             sim.eom.J_ref.copy(),
             model,
+            body_moments(mm.X0, mm.body, mm.m, mm._parent.shape[0] + 1),
         )  # fmt: skip  (delta 0: analytic mass derivatives, in the RHS and the hard stops)
         self.env = (
             np.array([0.0, 0.0, cfg.g]), np.asarray(cfg.wind_e, float), bool(cfg.gravity),

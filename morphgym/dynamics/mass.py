@@ -587,7 +587,6 @@ def body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, 
     d = r_cm, dd, ddd, h_rel, hdot_rel and Jdot (3, 3), as :func:`lumps_rates`.
     """
     nb = parent.shape[0] + 1
-    n = q.shape[0]
     R = np.empty((nb, 3, 3))
     t = np.empty((nb, 3))
     # per body: rows 0 W, 1 c, 2 A, 3 a (fields), 4 S (first moment); E (second moment)
@@ -610,6 +609,78 @@ def body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, 
         E[k, 0, 1] += mi * x0 * x1
         E[k, 0, 2] += mi * x0 * x2
         E[k, 1, 2] += mi * x1 * x2
+    for k in range(nb):
+        E[k, 1, 0] = E[k, 0, 1]
+        E[k, 2, 0] = E[k, 0, 2]
+        E[k, 2, 1] = E[k, 1, 2]
+    _body_rates_core(parent, axis, hinge, gains, R, t, Mb, B, E, p, pdot, Jo, vec, Jdot)
+
+
+@njit(cache=True)
+def body_moments(X0, body, m, nb):
+    """(M (nb,), S0 (nb, 3), E0 (nb, 3, 3)): each body's mass, first moment sum m x0
+    and second moment sum m x0 x0^T of its lumps in the design pose (x0 = X0).
+
+    Constant per mass model: :func:`body_mass_rates_moments` moves them with the
+    bodies' poses instead of moving every lump."""
+    M = np.zeros(nb)
+    S0 = np.zeros((nb, 3))
+    E0 = np.zeros((nb, 3, 3))
+    for i in range(X0.shape[0]):
+        k = body[i]
+        mi = m[i]
+        M[k] += mi
+        for a in range(3):
+            S0[k, a] += mi * X0[i, a]
+            for c in range(3):
+                E0[k, a, c] += mi * X0[i, a] * X0[i, c]
+    return M, S0, E0
+
+
+@njit(cache=True)
+def body_mass_rates_moments(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot):
+    """:func:`body_mass_rates` from the bodies' design-pose moments bm =
+    :func:`body_moments` (the compiled path's form): body k at pose (R_k, t_k) has
+    ``S = R S0 + M t`` and ``E = R E0 R^T + u t^T + t u^T + M t t^T`` with
+    ``u = R S0``, the lump sums of the moved lumps up to round-off, without moving
+    them. Fills Jo, vec (5, 3) and Jdot as :func:`body_mass_rates`."""
+    M, S0, E0 = bm
+    nb = parent.shape[0] + 1
+    R = np.empty((nb, 3, 3))
+    t = np.empty((nb, 3))
+    B = np.zeros((nb, 5, 3))
+    E = np.empty((nb, 3, 3))
+    body_poses(parent, axis, hinge, gains, q, R, t)
+    for k in range(nb):
+        Mk = M[k]
+        t0, t1, t2 = t[k, 0], t[k, 1], t[k, 2]
+        u = (
+            R[k, 0, 0] * S0[k, 0] + R[k, 0, 1] * S0[k, 1] + R[k, 0, 2] * S0[k, 2],
+            R[k, 1, 0] * S0[k, 0] + R[k, 1, 1] * S0[k, 1] + R[k, 1, 2] * S0[k, 2],
+            R[k, 2, 0] * S0[k, 0] + R[k, 2, 1] * S0[k, 1] + R[k, 2, 2] * S0[k, 2],
+        )  # fmt: skip
+        tt = (t0, t1, t2)
+        for a in range(3):
+            B[k, 4, a] = u[a] + Mk * tt[a]
+        for a in range(3):
+            # row a of R E0
+            r0 = R[k, a, 0] * E0[k, 0, 0] + R[k, a, 1] * E0[k, 1, 0] + R[k, a, 2] * E0[k, 2, 0]
+            r1 = R[k, a, 0] * E0[k, 0, 1] + R[k, a, 1] * E0[k, 1, 1] + R[k, a, 2] * E0[k, 2, 1]
+            r2 = R[k, a, 0] * E0[k, 0, 2] + R[k, a, 1] * E0[k, 1, 2] + R[k, a, 2] * E0[k, 2, 2]
+            for c in range(a, 3):
+                v = (r0 * R[k, c, 0] + r1 * R[k, c, 1] + r2 * R[k, c, 2] + u[a] * tt[c]
+                     + tt[a] * u[c] + Mk * tt[a] * tt[c])  # fmt: skip
+                E[k, a, c] = v
+                E[k, c, a] = v
+    _body_rates_core(parent, axis, hinge, gains, R, t, M, B, E, p, pdot, Jo, vec, Jdot)
+
+
+@njit(cache=True)
+def _body_rates_core(parent, axis, hinge, gains, R, t, Mb, B, E, p, pdot, Jo, vec, Jdot):
+    """The joint and body passes of :func:`body_mass_rates` from the bodies' poses
+    (R, t), masses Mb and moments (B[:, 4] = S, E symmetric) about O."""
+    nb = parent.shape[0] + 1
+    n = p.shape[0]
     for j in range(parent.shape[0]):
         b = parent[j]
         k = j + 1
@@ -655,9 +726,6 @@ def body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, 
     Jdot[:, :] = 0.0
     mt = 0.0
     for k in range(nb):
-        E[k, 1, 0] = E[k, 0, 1]
-        E[k, 2, 0] = E[k, 0, 2]
-        E[k, 2, 1] = E[k, 1, 2]
         tr = E[k, 0, 0] + E[k, 1, 1] + E[k, 2, 2]
         M = Mb[k]
         mt += M

@@ -13,7 +13,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from morphgym.dynamics.control_step import table_steps_diag, table_steps_diag_own
+from morphgym.dynamics.control_step import (
+    table_steps_diag,
+    table_steps_diag_own,
+    unpack_step_model,
+)
 from morphgym.envs import tasks as _tasks
 
 # observation scales (divisors); see the env docstring's observation table
@@ -302,6 +306,22 @@ def fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd,
     return 0, code, done, pcode, r, t, psi_ref, r_ref
 
 
+@njit(cache=True)
+def fused_step_packed(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y,
+                      t_prev, t0, prf, dt, h, n_sub, F, Ix, U8, T32, meta, S, diag_on, diag,
+                      par, wind_e, q_mid, q_half, lever, obs, aux, terms, rec, k):  # fmt: skip
+    """:func:`fused_step` with the model packed by
+    :func:`morphgym.dynamics.control_step.pack_step_model` (five arrays to unbox per
+    call instead of ~37): the same arithmetic on the same numbers."""
+    act, thrust, mass, tab, aero, env, envl, last, rho = unpack_step_model(
+        F, Ix, U8, T32, meta, S, wind_e
+    )
+    return fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y,
+                      t_prev, t0, prf, dt, h, n_sub, act, thrust, mass, tab, rho, aero, env,
+                      envl, last, diag_on, diag, par, wind_e, q_mid, q_half, lever, obs, aux,
+                      terms, rec, k)  # fmt: skip
+
+
 @njit(cache=True, parallel=True)
 def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y, T, T0, PRF, dt,
                       h, n_sub, act, thrust, mass, tab, rho, cA, on, env, envl, BB, diag_on, D,
@@ -316,7 +336,11 @@ def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y,
     (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, Vl, Al, need, ks, yn, W, J0, acc,
      qmid, last, pd) = BB  # fmt: skip
     n = QT.shape[1]
+    # a parallel loop cannot capture a nested tuple: the body moments travel apart
+    m12 = mass[:12]
+    bm0, bm1, bm2 = mass[12]
     for k in prange(Y.shape[0]):
+        mass_k = m12 + ((bm0, bm1, bm2),)
         if not run[k]:
             continue
         ck = CMD[k]
@@ -328,7 +352,7 @@ def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y,
         cache = (X[k], Jo[k])
         ws = (pd0[k], vec[k], Jdot[k], C[k], x[k], loads[k], Vl[k], Al[k], need[k])
         bufs = (ws, ks[k], yn[k], (W[k], J0[k], acc[k]), qmid[k], last[k], pd[k])
-        code, done = table_steps_diag(Y[k], ck[:n], ck[n], h, n_sub, act, thrust, mass,
+        code, done = table_steps_diag(Y[k], ck[:n], ck[n], h, n_sub, act, thrust, mass_k,
                                       tab, rho, aero, env, cache, envl, bufs, diag_on,
                                       D[k])  # fmt: skip
         pcode, r, t, psi_ref, r_ref = _post_row(

@@ -554,6 +554,7 @@ class MorphingGullWingEnv(gym.Env):
         self._y = None  # the state vector (layout of morphgym.dynamics.eom.Layout)
         self._st = None  # the State of _y, built when asked for
         self._stepper = None
+        self._packed = None
         self._pre_command = None
         self._diag = np.zeros((10, 3))
         self._k = 0
@@ -598,7 +599,11 @@ class MorphingGullWingEnv(gym.Env):
         # sim.step's State objects and checks (they cost five times the physics)
         self._stepper = sim.fast.stepper if isinstance(sim.fast, TableFastPath) else None
         if self._stepper is not None:
+            from morphgym.dynamics.control_step import pack_step_model
+
             sim.fast.set_envelope(sim.envelope)
+            # the step's model in five arrays (each array argument costs at every call)
+            self._packed = pack_step_model(self._stepper)
         return sim
 
     def _advance(self, cmd: np.ndarray):
@@ -872,15 +877,13 @@ class MorphingGullWingEnv(gym.Env):
     def _fused_call(self, a_in, a, cmd, k):
         """The one compiled call of :meth:`_step_fused` (state, observation, reward
         terms and record filled in place)."""
-        stp = self._stepper
-        fp = stp.fp
-        return K.fused_step(
+        F, Ix, U8, T32, meta, S = self._packed
+        return K.fused_step_packed(
             a_in, self._q_trim, self._B, self.q_lo, self.q_hi, self._thr_trim, THROTTLE_SCALE,
-            self._prev_a, a, cmd, self._y, self._t, self._t0, self._prf, self.dt, stp.h,
-            self.substeps, fp.act,
-            fp.thrust, fp.mass, stp.tab, stp.rho, stp.aero, fp.env, fp.envl, stp.bufs[5],
-            self.step_diagnostics, self._diag, self._par, self._wind, self._q_mid,
-            self._q_half, self._lever, self._obs, self._aux, self._terms, self._rec, k,
+            self._prev_a, a, cmd, self._y, self._t, self._t0, self._prf, self.dt,
+            self._stepper.h, self.substeps, F, Ix, U8, T32, meta, S, self.step_diagnostics,
+            self._diag, self._par, self._wind, self._q_mid, self._q_half, self._lever,
+            self._obs, self._aux, self._terms, self._rec, k,
         )  # fmt: skip
 
     def _finish(self, cmd, wind, t, psi_ref, r_ref, status, code, reward, diag):

@@ -116,6 +116,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         for e in self._envs:
             e.sim = sim
             e._stepper = sim.fast.stepper
+            e._packed = e0._packed
             e._sim_key = key
         self.sim = sim
         self.n_sub = e0.substeps
@@ -392,12 +393,13 @@ class MorphingGullWingVectorEnv(VectorEnv):
             return {}
         out: dict = {}
         if normal.any():
-            off = ~normal
+            off = np.flatnonzero(~normal)
             aux = self._AUX
 
             def col(v):
                 v = np.array(v, dtype=np.float64)
-                v[off] = 0.0
+                if off.size:
+                    v[off] = 0.0
                 return v
 
             e_t0 = self._T0

@@ -431,10 +431,22 @@ def _body_rates(mm, q, p, pdot):
     return X, Jo, vec, Jdot
 
 
+def _body_rates_moments(mm, q, p, pdot):
+    from morphgym.dynamics.mass import body_mass_rates_moments, body_moments
+
+    bm = body_moments(mm.X0, mm.body, mm.m, mm._parent.shape[0] + 1)
+    Jo, vec, Jdot = np.empty((3, 3)), np.empty((5, 3)), np.empty((3, 3))
+    body_mass_rates_moments(mm._parent, mm._axis, mm._hinge, mm._gains, bm,
+                            np.asarray(q, float), np.asarray(p, float),
+                            np.asarray(pdot, float), Jo, vec, Jdot)  # fmt: skip
+    return Jo, vec, Jdot
+
+
 @pytest.mark.parametrize("tree", ["gull", 3, 13])
 def test_body_mass_rates_equal_lump_sums(gull, tree):
-    """body_mass_rates (the compiled RK4 path's mass terms, summed body by body from
-    rigid velocity and acceleration fields) against the lump-by-lump analytic sums of
+    """body_mass_rates (the mass terms summed body by body from rigid velocity and
+    acceleration fields) and body_mass_rates_moments (the same from the bodies'
+    design-pose moments, the compiled RK4 path's form) against the lump-by-lump analytic sums of
     MassModel.evaluate, on the gull wing (one variable per body) and on a coupled
     random tree (every pair of variables moves some body: the mixed terms), at random
     shapes, rates and accelerations, some rates exactly zero."""
@@ -452,9 +464,14 @@ def test_body_mass_rates_equal_lump_sums(gull, tree):
         s = mm.evaluate(q, p, pdot)
         X, Jo, vec, Jdot = _body_rates(mm, q, p, pdot)
         np.testing.assert_allclose(X, s.X, rtol=0, atol=1e-14)
-        for got, want in ((Jo, s.J), (Jdot, s.Jdot), (vec[0], s.d), (vec[1], s.dd),
-                          (vec[2], s.ddd), (vec[3], s.h_rel), (vec[4], s.hdot_rel)):  # fmt: skip
+        # and the compiled path's form: the bodies' design-pose moments moved with them
+        Jo2, vec2, Jdot2 = _body_rates_moments(mm, q, p, pdot)
+        pairs = ((Jo, Jo2, s.J), (Jdot, Jdot2, s.Jdot), (vec[0], vec2[0], s.d),
+                 (vec[1], vec2[1], s.dd), (vec[2], vec2[2], s.ddd), (vec[3], vec2[3], s.h_rel),
+                 (vec[4], vec2[4], s.hdot_rel))  # fmt: skip
+        for got, got2, want in pairs:
             assert np.abs(got - want).max() <= 1e-12 * max(np.abs(want).max(), 1e-6)
+            assert np.abs(got2 - want).max() <= 1e-12 * max(np.abs(want).max(), 1e-6)
 
 
 def test_body_mass_rates_vs_time_differences(gull):
