@@ -134,6 +134,33 @@ def latest_checkpoint(run: str):
     return best
 
 
+def _sac_warm_critic(model, obs, rew, ends, tr, scale, args) -> dict:
+    """SAC after the clone (agents/bc.py, module docstring step 4): every recorded
+    transition (the controller's, then the clone's DAgger flights, with the actions
+    actually flown) goes into the replay buffer, the critics are fitted to the clone
+    with the actor frozen (``--bc-critic-steps`` TD updates after a Monte Carlo
+    start), and learning_starts is set to 0: SAC's random-action warm-up would only
+    add uniform noise to a buffer that already holds the clone's experience."""
+    import numpy as np
+
+    from agents.bc import discounted_returns, fit_sac_critic, prefill_replay
+
+    cap = model.replay_buffer.buffer_size * model.replay_buffer.n_envs
+    if len(obs) > cap:
+        raise ValueError(f"--bc: {len(obs)} recorded transitions do not fit the replay buffer "
+                         f"({cap}); raise buffer_size or lower --bc-steps")  # fmt: skip
+    flown = np.concatenate([t["flown"] for t in tr])
+    nxt = np.concatenate([t["next_obs"] for t in tr])
+    term = np.concatenate([t["terminated"] for t in tr])
+    n = prefill_replay(model, obs, flown, rew, nxt, term, scale)
+    vn = model.get_vec_normalize_env()
+    r = vn.normalize_reward(rew) if vn is not None else rew
+    G = discounted_returns(r, ends, model.gamma)
+    fit = fit_sac_critic(model, G[:n], args.bc_critic_steps, seed=args.seed)
+    model.learning_starts = 0
+    return {"replay_prefilled": n, **fit, "learning_starts": 0}
+
+
 def train_sb3(args) -> str:
     import torch
 
@@ -204,20 +231,25 @@ def train_sb3(args) -> str:
         from agents.bc import collect, model_actor, pretrain
 
         t_bc = time.time()
-        obs, act, rew, ends = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 20_000,
-                                      args.env)  # fmt: skip
+        sac = args.algo == "sac"  # off-policy: keep the transitions for the replay buffer
+        obs, act, rew, ends, *tr = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 20_000,
+                                           args.env, transitions=sac)  # fmt: skip
         bc = {"controller": args.bc, "steps": args.bc_steps,
               **pretrain(model, obs, act, rew, ends, scale, seed=args.seed)}  # fmt: skip
         # DAgger: the clone flies, the controller labels the states it visits; all the
         # data so far is refitted each round (the critic on the clone's own returns)
         for k in range(args.bc_dagger):
-            o2, a2, r2, e2 = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 30_000
-                                     + 1000 * k, args.env, model_actor(model, scale))  # fmt: skip
+            o2, a2, r2, e2, *t2 = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 30_000
+                                          + 1000 * k, args.env, model_actor(model, scale),
+                                          transitions=sac)  # fmt: skip
             obs, act = np.concatenate([obs, o2]), np.concatenate([act, a2])
             rew, ends = np.concatenate([rew, r2]), np.concatenate([ends, e2])
+            tr += t2
             fit = pretrain(model, obs, act, rew, ends, scale, seed=args.seed + k + 1,
                            keep_stats=True)  # fmt: skip
             bc[f"dagger_{k + 1}"] = {**fit, "clone_return_per_step": float(r2.mean())}
+        if sac:
+            bc.update(_sac_warm_critic(model, obs, rew, ends, tr, scale, args))
         bc["wall_s"] = time.time() - t_bc
         print(f"behaviour cloning of {args.bc}: {bc}", flush=True)
         model.save(os.path.join(run, "bc_model"))  # the clone alone, before PPO/SAC
@@ -403,6 +435,13 @@ def build_parser() -> argparse.ArgumentParser:
         "controller labels them, everything is refitted)",
     )
     p.add_argument(
+        "--bc-critic-steps",
+        type=int,
+        default=5000,
+        help="--bc with --algo sac: critic-only TD updates on the recorded transitions "
+        "(actor frozen) before SAC starts",
+    )
+    p.add_argument(
         "--backend",
         choices=("sb3", "rllib"),
         default="sb3",
@@ -433,6 +472,8 @@ def main(argv=None) -> int:
             p.error(f"--{name.replace('_', '-')} {v}: must be >= 1")
     if args.eval_episodes < 0:
         p.error(f"--eval-episodes {args.eval_episodes}: must be >= 0")
+    if args.bc_critic_steps < 0:
+        p.error(f"--bc-critic-steps {args.bc_critic_steps}: must be >= 0")
     if args.bc_dagger < 0:
         p.error(f"--bc-dagger {args.bc_dagger}: must be >= 0")
     try:

@@ -4,7 +4,8 @@ On the antisymmetric layout, evaluated on the full model, in two settings (90 de
 turns with a random sign, and the env's default +-[30, 120] deg distribution):
 
 - trim_hold, pid and shaped (agents.controllers);
-- PPO and SAC trained on the full model;
+- PPO and SAC trained on the full model (from scratch, and warm-started from
+  ``pid``: rows ppo_bc and sac_bc);
 - PPO trained on ``model="inertia_only"`` (no moving CM, no M3/M4), evaluated on
   the full model;
 
@@ -47,6 +48,21 @@ BC_ARGS = [
     "action_scale=[0.75,0.25,0.25,0.25]",
     "policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)",
 ]  # fmt: skip
+# SAC's warm start (train.py --algo sac --bc, agents/bc.py): 40k steps of pid, then 3 DAgger
+# rounds of 40k steps; the actor's mean fitted to pid and its log-std head to log_std_init
+# (-2.5); all 160k recorded transitions in the replay buffer and the twin critics fitted to
+# the clone on them, actor frozen (a Monte Carlo start, then 5000 TD updates); then SAC_STEPS
+# SAC steps on 8 batched envs (one gradient step per 8 env steps) with a low learning rate
+# and a small fixed entropy coefficient, so that SAC refines the clone rather than re-explores
+SAC_STEPS = 16384
+SAC_BC_ARGS = [
+    "--bc", "pid", "--bc-steps", "40000", "--bc-dagger", "3", "--bc-critic-steps", "5000",
+    "--n-envs", "8", "--vec", "batched", "--eval-episodes", "0", "--timesteps", str(SAC_STEPS),
+    "--hyperparams", "learning_rate=3e-5", "ent_coef=0.005", "train_freq=1",
+    "gradient_steps=1", "batch_size=256", "env_wrapper=None",
+    "action_scale=[0.75,0.25,0.25,0.25]",
+    "policy_kwargs=dict(net_arch=[128, 128], log_std_init=-2.5)",
+]  # fmt: skip
 # row: (algorithm, env kwargs of training, extra train.py arguments, run-name stem)
 RL = {
     "ppo": ("ppo", {}, [], "ppo"),
@@ -54,6 +70,7 @@ RL = {
     "ppo_inertia_only": ("ppo", {"model": "inertia_only"}, [], "ppo"),
     "ppo_bc": ("ppo", {}, BC_ARGS, "ppo_bc"),
     "ppo_bc_inertia_only": ("ppo", {"model": "inertia_only"}, BC_ARGS, "ppo_bc"),
+    "sac_bc": ("sac", {}, SAC_BC_ARGS, "sac_bc"),
 }
 SETTINGS = {"turn90": {"heading_change_deg": (90.0, 90.0)}, "default": {}}
 BASE = {"actuation": "antisymmetric", "model": "full"}

@@ -131,6 +131,52 @@ def test_sac_smoke(runner, tmp_path):
     assert (tmp_path / "sac" / "vecnormalize.pkl").exists()
 
 
+def test_sac_bc_warm_start(runner, tmp_path):
+    """--algo sac --bc pid: the clone's actor (mean and log-std head), its recorded
+    transitions (DAgger's included) in the replay buffer, the critics fitted with the
+    actor frozen, and SAC starting from them without a random-action warm-up."""
+    p = _train(
+        runner,
+        tmp_path,
+        "sac",
+        150,
+        [
+            "--bc",
+            "pid",
+            "--bc-steps",
+            "500",
+            "--bc-dagger",
+            "1",
+            "--bc-critic-steps",
+            "50",
+            "--hyperparams",
+            "batch_size=64",
+            "train_freq=1",
+            "gradient_steps=1",
+            "policy_kwargs=dict(net_arch=[32, 32], log_std_init=-2.5)",
+        ],  # fmt: skip
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    run = tmp_path / "sac"
+    assert (run / "model.zip").exists() and (run / "bc_model.zip").exists()
+    bc = yaml.safe_load((run / "config.yml").read_text())["bc"]
+    assert bc["replay_prefilled"] == 1000 and bc["learning_starts"] == 0, bc
+    assert bc["dagger_1"]["bc_samples"] == 1000
+    assert bc["bc_loss_last"] < 0.5 * bc["bc_loss_first"], bc
+    assert bc["critic_mc_loss_last"] < bc["critic_mc_loss_first"], bc
+    assert bc["critic_fit_steps"] == 50 and "critic_td_loss_last" in bc, bc
+    from stable_baselines3 import SAC
+
+    clone = SAC.load(run / "bc_model.zip", device="cpu")
+    # the clone's buffer is not saved, but its log-std head was fitted to log_std_init
+    import torch
+
+    with torch.no_grad():
+        x = torch.zeros((8, clone.observation_space.shape[0]))
+        _, log_std, _ = clone.actor.get_action_dist_params(x)
+    assert abs(float(log_std.mean()) + 2.5) < 0.5, float(log_std.mean())
+
+
 @pytest.mark.parametrize(
     "args, msg",
     [
