@@ -187,6 +187,10 @@ def train_sb3(args) -> str:
     run = run_dir_for(args, env_kwargs)
     os.makedirs(run, exist_ok=True)
     cls = {"ppo": PPO, "sac": SAC}[args.algo]
+    if args.algo == "sac" and args.bc and args.bc_anchor > 0 and not args.resume:
+        from agents.bc import anchored_sac
+
+        cls = anchored_sac()  # SAC with its actor anchored to the clone (agents/bc.py)
 
     import gymnasium as gym
 
@@ -237,10 +241,11 @@ def train_sb3(args) -> str:
         bc = {"controller": args.bc, "steps": args.bc_steps,
               **pretrain(model, obs, act, rew, ends, scale, seed=args.seed)}  # fmt: skip
         # DAgger: the clone flies, the controller labels the states it visits; all the
-        # data so far is refitted each round (the critic on the clone's own returns)
+        # data so far is refitted each round (the critic on the clone's own returns).
+        # SAC's clone flies with its exploration noise (agents.bc.model_actor)
         for k in range(args.bc_dagger):
             o2, a2, r2, e2, *t2 = collect(args.bc, env_kwargs, args.bc_steps, args.seed + 30_000
-                                          + 1000 * k, args.env, model_actor(model, scale),
+                                          + 1000 * k, args.env, model_actor(model, scale, not sac),
                                           transitions=sac)  # fmt: skip
             obs, act = np.concatenate([obs, o2]), np.concatenate([act, a2])
             rew, ends = np.concatenate([rew, r2]), np.concatenate([ends, e2])
@@ -250,6 +255,9 @@ def train_sb3(args) -> str:
             bc[f"dagger_{k + 1}"] = {**fit, "clone_return_per_step": float(r2.mean())}
         if sac:
             bc.update(_sac_warm_critic(model, obs, rew, ends, tr, scale, args))
+            if hasattr(model, "set_anchor"):
+                model.set_anchor(args.bc_anchor)
+                bc["anchor_weight"] = args.bc_anchor
         bc["wall_s"] = time.time() - t_bc
         print(f"behaviour cloning of {args.bc}: {bc}", flush=True)
         model.save(os.path.join(run, "bc_model"))  # the clone alone, before PPO/SAC
@@ -442,6 +450,14 @@ def build_parser() -> argparse.ArgumentParser:
         "(actor frozen) before SAC starts",
     )
     p.add_argument(
+        "--bc-anchor",
+        type=float,
+        default=1.0,
+        help="--bc with --algo sac: weight of SAC's Q term against the pull of its mean "
+        "action toward the clone's (agents.bc.anchored_sac, TD3+BC form; 0: plain SAC; a "
+        "--resume continues as plain SAC)",
+    )
+    p.add_argument(
         "--backend",
         choices=("sb3", "rllib"),
         default="sb3",
@@ -472,6 +488,8 @@ def main(argv=None) -> int:
             p.error(f"--{name.replace('_', '-')} {v}: must be >= 1")
     if args.eval_episodes < 0:
         p.error(f"--eval-episodes {args.eval_episodes}: must be >= 0")
+    if args.bc_anchor < 0:
+        p.error(f"--bc-anchor {args.bc_anchor}: must be >= 0")
     if args.bc_critic_steps < 0:
         p.error(f"--bc-critic-steps {args.bc_critic_steps}: must be >= 0")
     if args.bc_dagger < 0:

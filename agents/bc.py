@@ -87,15 +87,19 @@ def collect(controller: str, env_kwargs: dict, steps: int, seed: int, env_id: st
     return out
 
 
-def model_actor(model, action_scale=None):
-    """obs -> env action of an SB3 model (deterministic, through its VecNormalize's
-    current statistics and the action scale), for :func:`collect`."""
+def model_actor(model, action_scale=None, deterministic: bool = True):
+    """obs -> env action of an SB3 model (through its VecNormalize's current
+    statistics and the action scale), for :func:`collect`. ``deterministic=False``
+    samples the policy's own exploration noise: SAC's DAgger flights do, so that its
+    replay buffer holds actions spread around the clone's and the critics' action
+    gradient there is fitted to data rather than extrapolated from one action per
+    state."""
     vn = model.get_vec_normalize_env()
     scale = None if action_scale is None else np.asarray(action_scale, np.float64)
 
     def act(obs):
         x = obs if vn is None else vn.normalize_obs(np.asarray(obs, np.float32)[None])[0]
-        a, _ = model.predict(x, deterministic=True)
+        a, _ = model.predict(x, deterministic=deterministic)
         a = np.clip(np.asarray(a, np.float64), -1.0, 1.0)
         return a if scale is None else a * scale
 
@@ -253,7 +257,6 @@ def fit_sac_critic(model, returns=None, steps: int = 5000, batch: int | None = N
     actions, not a random one."""
     import torch
     import torch.nn.functional as F
-    from stable_baselines3.common.utils import polyak_update
 
     batch = int(batch or model.batch_size)
     buf, vn = model.replay_buffer, model.get_vec_normalize_env()
@@ -292,26 +295,130 @@ def fit_sac_critic(model, returns=None, steps: int = 5000, batch: int | None = N
     td = []
     for k in range(steps):
         d = buf.sample(batch, env=model._vec_normalize_env)
-        disc = d.discounts if getattr(d, "discounts", None) is not None else model.gamma
-        with torch.no_grad():
-            a2, logp2 = model.actor.action_log_prob(d.next_observations)
-            q2 = torch.cat(model.critic_target(d.next_observations, a2), dim=1)
-            q2 = torch.min(q2, dim=1, keepdim=True)[0] - ent_coef * logp2.reshape(-1, 1)
-            target = d.rewards + (1 - d.dones) * disc * q2
-        q = critic(d.observations, d.actions)
-        loss = 0.5 * sum(F.mse_loss(qi, target) for qi in q)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        if k % model.target_update_interval == 0:
-            polyak_update(critic.parameters(), model.critic_target.parameters(), model.tau)
-        td.append(float(loss.detach()))
+        td.append(_sac_critic_step(model, d, ent_coef, k))
     model.policy.set_training_mode(False)
     if td:
         w = max(1, min(100, len(td) // 10))
         out.update(critic_td_loss_first=float(np.mean(td[:w])),
                    critic_td_loss_last=float(np.mean(td[-w:])))  # fmt: skip
     return out
+
+
+def _sac_critic_step(model, d, ent_coef, k: int) -> float:
+    """One of SAC's critic updates on the replay sample ``d``: the twin critics toward
+    the soft Bellman target through the target critics (min of the two, minus
+    ent_coef x the next action's log-probability), then the Polyak update every
+    target_update_interval steps. Returns the loss."""
+    import torch
+    import torch.nn.functional as F
+    from stable_baselines3.common.utils import polyak_update
+
+    disc = d.discounts if getattr(d, "discounts", None) is not None else model.gamma
+    with torch.no_grad():
+        a2, logp2 = model.actor.action_log_prob(d.next_observations)
+        q2 = torch.cat(model.critic_target(d.next_observations, a2), dim=1)
+        q2 = torch.min(q2, dim=1, keepdim=True)[0] - ent_coef * logp2.reshape(-1, 1)
+        target = d.rewards + (1 - d.dones) * disc * q2
+    q = model.critic(d.observations, d.actions)
+    loss = 0.5 * sum(F.mse_loss(qi, target) for qi in q)
+    model.critic.optimizer.zero_grad()
+    loss.backward()
+    model.critic.optimizer.step()
+    if k % model.target_update_interval == 0:
+        polyak_update(model.critic.parameters(), model.critic_target.parameters(), model.tau)
+    return float(loss.detach())
+
+
+def anchored_sac():
+    """The class :class:`AnchoredSAC` (built on first use: stable-baselines3 is
+    imported only then)."""
+    global AnchoredSAC
+    if AnchoredSAC is not None:
+        return AnchoredSAC
+    import copy
+
+    import torch
+    from stable_baselines3 import SAC
+
+    class _AnchoredSAC(SAC):
+        """SAC whose actor loss keeps its mean action near a frozen reference actor
+        (the behaviour clone), in the TD3+BC form: ``lam * (ent_coef * log_pi - Q)
+        + |tanh(mu(s)) - tanh(mu_ref(s))|^2`` (mean over the batch, summed over the
+        action channels), ``lam = anchor_weight / mean|Q|`` so that the balance does
+        not depend on the reward scale.
+
+        Why: the warm-started SAC (module docstring, step 4), fine-tuned as plain
+        SAC, left the clone within 1k gradient steps even at learning rate 1e-5
+        (its sym-gull, ruddervon and throttle actions moved by 0.3-0.5 of the
+        learner's unit, and every episode of 10 then failed). At 50 Hz one step's
+        action changes the return by little against the critic's fitting error, so
+        Q's action gradient on a buffer of clone-like actions is mostly noise; the
+        anchor lets SAC move only where Q's gradient is consistently larger than the
+        anchor's pull. ``anchor_weight`` 0 (or no reference set) is plain SAC. A
+        saved model is an ordinary SAC zip (the reference actor is not saved;
+        ``SAC.load`` reads it and acts the same).
+        """
+
+        anchor_weight = 0.0
+        anchor_actor = None
+
+        def set_anchor(self, weight: float) -> None:
+            """Freeze a copy of the current actor as the reference."""
+            self.anchor_weight = float(weight)
+            self.anchor_actor = copy.deepcopy(self.actor)
+            for p in self.anchor_actor.parameters():
+                p.requires_grad_(False)
+
+        def _excluded_save_params(self):
+            return [*super()._excluded_save_params(), "anchor_actor"]
+
+        def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+            if not self.anchor_weight or self.anchor_actor is None:
+                return super().train(gradient_steps, batch_size)
+            self.policy.set_training_mode(True)
+            opts = [self.actor.optimizer, self.critic.optimizer]
+            if self.ent_coef_optimizer is not None:
+                opts.append(self.ent_coef_optimizer)
+            self._update_learning_rate(opts)
+            logs = {"critic_loss": [], "actor_loss": [], "anchor_loss": [], "ent_coef": []}
+            for k in range(gradient_steps):
+                d = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+                a_pi, logp = self.actor.action_log_prob(d.observations)
+                logp = logp.reshape(-1, 1)
+                if self.ent_coef_optimizer is not None:
+                    ent_coef = torch.exp(self.log_ent_coef.detach())
+                    ent_loss = -(self.log_ent_coef * (logp + self.target_entropy).detach())
+                    self.ent_coef_optimizer.zero_grad()
+                    ent_loss.mean().backward()
+                    self.ent_coef_optimizer.step()
+                else:
+                    ent_coef = self.ent_coef_tensor
+                logs["ent_coef"].append(float(ent_coef))
+                logs["critic_loss"].append(_sac_critic_step(self, d, ent_coef, k))
+                q = torch.cat(self.critic(d.observations, a_pi), dim=1)
+                q = torch.min(q, dim=1, keepdim=True)[0]
+                lam = self.anchor_weight / q.abs().mean().detach().clamp_min(1e-6)
+                mean = torch.tanh(self.actor.get_action_dist_params(d.observations)[0])
+                with torch.no_grad():
+                    ref = torch.tanh(self.anchor_actor.get_action_dist_params(d.observations)[0])
+                anchor = ((mean - ref) ** 2).sum(dim=1).mean()
+                loss = lam * (ent_coef * logp - q).mean() + anchor
+                self.actor.optimizer.zero_grad()
+                loss.backward()
+                self.actor.optimizer.step()
+                logs["actor_loss"].append(float(loss.detach()))
+                logs["anchor_loss"].append(float(anchor.detach()))
+            self._n_updates += gradient_steps
+            self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+            for key, v in logs.items():
+                self.logger.record(f"train/{key}", float(np.mean(v)))
+
+    _AnchoredSAC.__name__ = _AnchoredSAC.__qualname__ = "AnchoredSAC"
+    AnchoredSAC = _AnchoredSAC
+    return AnchoredSAC
+
+
+AnchoredSAC = None  # set by anchored_sac()
 
 
 def discounted_returns(rewards, ends, gamma: float) -> np.ndarray:
@@ -339,5 +446,12 @@ def _mean_action(policy, obs):
     return policy.action_net(latent_pi)
 
 
-__all__ = ["collect", "discounted_returns", "fit_sac_critic", "model_actor", "prefill_replay",
-           "pretrain"]  # fmt: skip
+__all__ = [
+    "anchored_sac",
+    "collect",
+    "discounted_returns",
+    "fit_sac_critic",
+    "model_actor",
+    "prefill_replay",
+    "pretrain",
+]

@@ -48,17 +48,22 @@ BC_ARGS = [
     "action_scale=[0.75,0.25,0.25,0.25]",
     "policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)",
 ]  # fmt: skip
-# SAC's warm start (train.py --algo sac --bc, agents/bc.py): 40k steps of pid, then 3 DAgger
-# rounds of 40k steps; the actor's mean fitted to pid and its log-std head to log_std_init
-# (-2.5); all 160k recorded transitions in the replay buffer and the twin critics fitted to
-# the clone on them, actor frozen (a Monte Carlo start, then 5000 TD updates); then SAC_STEPS
-# SAC steps on 8 batched envs (one gradient step per 8 env steps) with a low learning rate
-# and a small fixed entropy coefficient, so that SAC refines the clone rather than re-explores
+# SAC's warm start (train.py --algo sac --bc, agents/bc.py): 30k steps of pid, then 3 DAgger
+# rounds of 30k steps flown by the clone with its exploration noise; the actor's mean fitted
+# to pid and its log-std head set to log_std_init (-2.5); all 120k recorded transitions in
+# the replay buffer and the twin critics fitted to the clone on them, actor frozen (a Monte
+# Carlo start, then 5000 TD updates); then SAC_STEPS SAC steps on 8 batched envs (one
+# gradient step per 16 env steps) with a low learning rate, a small fixed entropy
+# coefficient and the actor anchored to the clone (train.py --bc-anchor, default 1:
+# agents.bc.anchored_sac), so that SAC refines the clone rather than re-explores. Without
+# the anchor (plain SAC after the same warm start) every one of 10 episodes failed after
+# 16k steps, with learning_rate 3e-5 and 1 gradient step per 8 env steps as with 1e-5 and
+# 1 per 16 (the first try's clone alone, bc_model.zip, succeeded in 9 of 10)
 SAC_STEPS = 16384
 SAC_BC_ARGS = [
-    "--bc", "pid", "--bc-steps", "40000", "--bc-dagger", "3", "--bc-critic-steps", "5000",
+    "--bc", "pid", "--bc-steps", "30000", "--bc-dagger", "3", "--bc-critic-steps", "5000",
     "--n-envs", "8", "--vec", "batched", "--eval-episodes", "0", "--timesteps", str(SAC_STEPS),
-    "--hyperparams", "learning_rate=3e-5", "ent_coef=0.005", "train_freq=1",
+    "--hyperparams", "learning_rate=1e-5", "ent_coef=0.005", "train_freq=2",
     "gradient_steps=1", "batch_size=256", "env_wrapper=None",
     "action_scale=[0.75,0.25,0.25,0.25]",
     "policy_kwargs=dict(net_arch=[128, 128], log_std_init=-2.5)",

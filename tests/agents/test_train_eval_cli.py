@@ -134,7 +134,8 @@ def test_sac_smoke(runner, tmp_path):
 def test_sac_bc_warm_start(runner, tmp_path):
     """--algo sac --bc pid: the clone's actor (mean and log-std head), its recorded
     transitions (DAgger's included) in the replay buffer, the critics fitted with the
-    actor frozen, and SAC starting from them without a random-action warm-up."""
+    actor frozen, and SAC (anchored to the clone: agents.bc.anchored_sac) starting from
+    them without a random-action warm-up; the saved model loads as a plain SAC."""
     p = _train(
         runner,
         tmp_path,
@@ -165,6 +166,7 @@ def test_sac_bc_warm_start(runner, tmp_path):
     assert bc["bc_loss_last"] < 0.5 * bc["bc_loss_first"], bc
     assert bc["critic_mc_loss_last"] < bc["critic_mc_loss_first"], bc
     assert bc["critic_fit_steps"] == 50 and "critic_td_loss_last" in bc, bc
+    assert bc["anchor_weight"] == 1.0, bc  # the default: SAC anchored to the clone
     from stable_baselines3 import SAC
 
     clone = SAC.load(run / "bc_model.zip", device="cpu")
