@@ -24,7 +24,9 @@ steps on improving it. ``train.py --bc CONTROLLER --bc-steps N``:
    and its twin Q critics are fitted to the clone on them with the actor frozen
    (:func:`fit_sac_critic`): SAC's actor follows the gradient of Q, and a random
    Q would steer it away from the clone in the first updates, as a random value
-   function did to PPO.
+   function did to PPO. train.py then trains SAC with its actor anchored to the
+   clone (:func:`anchored_sac`: even with fitted critics, plain SAC drifted away
+   from the clone and crashed).
 
 What the learner then does differently from the controller is PPO's (or SAC's):
 the experiment reports both.
