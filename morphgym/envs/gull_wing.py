@@ -928,7 +928,9 @@ class MorphingGullWingEnv(gym.Env):
             self._termination = (term, detail)
         if self.step_diagnostics:
             if diag is not None:  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
-                info.update(zip(DIAG_KEYS, diag.copy(), strict=True))
+                rows = diag.copy()  # one copy, a view per key (cheaper than zip's iterator)
+                for i, key in enumerate(DIAG_KEYS):
+                    info[key] = rows[i]
             else:
                 n = self.n
                 d = self._diagnostics(self._y, cmd[:n], cmd[n])
