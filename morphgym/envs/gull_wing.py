@@ -160,10 +160,13 @@ class MorphingGullWingEnv(gym.Env):
     path (``integrator="rk4"``, ``substeps`` steps per control step) or by
     adaptive RK-Merson (``"rkm"``). On the RK4 path the lattice's load basis
     comes from the precomputed table over the morph box (``aero="table"``,
-    default) or is built at the exact shape (``aero="exact"``); with the table,
-    each control step is one compiled call (actuators, substeps, hard stops,
-    envelope checks and the step's diagnostics), otherwise one call to
-    ``Simulator.step``, with the commands held over it (``_advance``). The
+    default) or is built at the exact shape (``aero="exact"``); with the table
+    and constant wind, each ``step`` is one compiled call (action mapping,
+    actuators, substeps, hard stops, envelope checks, the step's diagnostics,
+    record, reference, observation, reward terms and termination checks;
+    ``_kernels.fused_step``), with turbulence the same as separate calls, and
+    otherwise one call to ``Simulator.step`` with the commands held over it
+    (``_advance``). The
     morphing moments are what make this a hard problem: folding a wing rolls the
     body the *wrong* way first (the adverse M4 roll, strongest with
     ``actuation="antisymmetric"``).
