@@ -90,14 +90,15 @@ def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
     M[2] = 2.0 * M2 + P5
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def _parasite(x, Mp, cA, Jp):
     """Parasite drag 0.5 rho cd0 A |v| v and its moment about O at the panels Mp (3, P),
     v = -u_b + Mp x omega_b + Jp p (the Jp pass only for morph rates that are not 0).
 
-    The panel velocities are formed in passes without reductions and the drag is
-    summed in one reduction pass; fastmath lets that pass vectorise too (the sums
-    are reassociated: they differ from a serial sum by round-off, ~1e-16 relative)."""
+    The panel velocities are formed in passes without reductions (they vectorise) and
+    the drag is summed in one serial pass. No fastmath: a reassociated (vectorised)
+    sum would depend on where the compiler inlines this, and the batched env's rows
+    must equal single steps bit for bit."""
     P = cA.shape[0]
     n = Jp.shape[1]
     f = np.empty((3, P))

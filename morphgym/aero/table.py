@@ -135,6 +135,8 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
     vector instruction, and half the bytes of a float64 accumulator to load and
     store per pass, which bound the pass. The rounding this adds (~1e-7 of the peak
     loads) is three orders below the table's interpolation error (``tol``).
+    (fastmath here has no reduction to reorder: each accumulator entry is its own sum,
+    and the compiled step and the batched rows give the same bits, tested.)
     """
     nodes, noff, T, pairs, poff, pidx, pptr, PT, ptoff, Mp0 = tab
     W, J0, acc = ws
