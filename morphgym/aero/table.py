@@ -122,7 +122,7 @@ def _stencil(nodes, start, m, t, w):
     return j0
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
     """The tabulated basis at shape q (rad) and density rho into QF, QM (3, K, K),
     Jp (3, n, P), Mp (3, P), without allocating.
@@ -134,9 +134,9 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
     The pair tables are summed in float32, as they are stored: twice the lanes per
     vector instruction, and half the bytes of a float64 accumulator to load and
     store per pass, which bound the pass. The rounding this adds (~1e-7 of the peak
-    loads) is three orders below the table's interpolation error (``tol``).
-    (fastmath here has no reduction to reorder: each accumulator entry is its own sum,
-    and the compiled step and the batched rows give the same bits, tested.)
+    loads) is three orders below the table's interpolation error (``tol``). No
+    fastmath: a reassociated sum would depend on where the compiler inlines the
+    kernel, and the batched rows must equal single steps bit for bit.
     """
     nodes, noff, T, pairs, poff, pidx, pptr, PT, ptoff, Mp0 = tab
     W, J0, acc = ws
