@@ -101,7 +101,7 @@ def _parasite(x, Mp, cA, Jp):
     must equal single steps bit for bit."""
     P = cA.shape[0]
     n = Jp.shape[1]
-    f = np.empty((3, P))
+    f = np.empty((4, P))  # rows: the panel velocity, then its drag scale cA |v|
     u0, u1, u2 = x[0], x[1], x[2]
     w0, w1, w2 = x[3], x[4], x[5]
     X, Y, Z = Mp[0], Mp[1], Mp[2]
@@ -116,14 +116,17 @@ def _parasite(x, Mp, cA, Jp):
         for c in range(3):
             for j in range(P):
                 f[c, j] += Jp[c, i, j] * pi
+    # the square roots in a pass of their own: it vectorises, the summing pass cannot
+    for j in range(P):
+        a, b, c = f[0, j], f[1, j], f[2, j]
+        f[3, j] = cA[j] * np.sqrt(a * a + b * b + c * c)
     F0 = F1 = F2 = 0.0
     M0 = M1 = M2 = 0.0
     for j in range(P):
-        a, b, c = f[0, j], f[1, j], f[2, j]
-        s = cA[j] * np.sqrt(a * a + b * b + c * c)
-        a *= s
-        b *= s
-        c *= s
+        s = f[3, j]
+        a = f[0, j] * s
+        b = f[1, j] * s
+        c = f[2, j] * s
         F0 += a
         F1 += b
         F2 += c

@@ -125,7 +125,8 @@ def _stencil(nodes, start, m, t, w):
 @njit(cache=True)
 def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
     """The tabulated basis at shape q (rad) and density rho into QF, QM (3, K, K),
-    Jp (3, n, P), Mp (3, P), without allocating.
+    Jp (3, n, P), Mp (3, P) (one scratch array of 6 floats per moving panel is
+    allocated).
 
     tab = :attr:`AeroTable.arrays`; ws = :func:`table_workspace`. Jp must be zero
     on entry where no morph variable moves a panel (only the moving entries are
@@ -181,22 +182,30 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
     for c in range(3):
         for j in range(Mp.shape[1]):
             Mp[c, j] = Mp0[c, j]
+    # the moving panels' maps: combined in a contiguous pass (it vectorises), then
+    # scattered to their panels (the same products and sums as element by element)
+    tmp = np.empty(6 * pptr[n])
     for i in range(n):
         s0 = pptr[i]
         ns = pptr[i + 1] - s0
         if ns == 0:
             continue
         # PT block of variable i: (nodes_i, 6, ns), rows Mp xyz then Jp[:, i] xyz
-        o0 = ptoff[i] + J0[i] * 6 * ns
-        o1, o2, o3 = o0 + 6 * ns, o0 + 12 * ns, o0 + 18 * ns
+        st = 6 * ns
+        o0 = ptoff[i] + J0[i] * st
+        a0 = PT[o0 : o0 + st]
+        a1 = PT[o0 + st : o0 + 2 * st]
+        a2 = PT[o0 + 2 * st : o0 + 3 * st]
+        a3 = PT[o0 + 3 * st : o0 + 4 * st]
         w0, w1, w2, w3 = W[i, 0], W[i, 1], W[i, 2], W[i, 3]
+        b0 = 6 * s0
+        for e in range(st):
+            tmp[b0 + e] = w0 * a0[e] + w1 * a1[e] + w2 * a2[e] + w3 * a3[e]
         for c in range(3):
             for s in range(ns):
-                e = c * ns + s
-                f = (3 + c) * ns + s
                 j = pidx[s0 + s]
-                Mp[c, j] = w0 * PT[o0 + e] + w1 * PT[o1 + e] + w2 * PT[o2 + e] + w3 * PT[o3 + e]
-                Jp[c, i, j] = w0 * PT[o0 + f] + w1 * PT[o1 + f] + w2 * PT[o2 + f] + w3 * PT[o3 + f]
+                Mp[c, j] = tmp[b0 + c * ns + s]
+                Jp[c, i, j] = tmp[b0 + (3 + c) * ns + s]
 
 
 @njit(cache=True)

@@ -24,6 +24,7 @@ INTEGRATORS = ("rk4", "rkm")
 AEROS = ("table", "exact")
 OBSERVATIONS = ("box", "dict")
 MORPH = ("gull_left", "gull_right", "ruddervon_left", "ruddervon_right")
+MAX_RK4_STEP_S = 0.02  # the default substeps: RK4 steps of at most this (s)
 ACTION_NAMES = {
     "independent": ("gull_left", "gull_right", "ruddervon_left", "ruddervon_right", "throttle"),
     "antisymmetric": ("gull_antisymmetric", "gull_symmetric", "ruddervon_symmetric", "throttle"),
@@ -157,7 +158,8 @@ class MorphingGullWingEnv(gym.Env):
     morphing velocity in the boundary condition, and the full morphing equations
     of motion (time-varying inertia, moving CM, morphing moments M1-M4 and forces
     F1-F4, second-order actuators), integrated by the compiled fixed-step RK4
-    path (``integrator="rk4"``, ``substeps`` steps per control step) or by
+    path (``integrator="rk4"``, ``substeps`` steps per control step, by default
+    the fewest of at most 20 ms: one at 50 Hz) or by
     adaptive RK-Merson (``"rkm"``). On the RK4 path the lattice's load basis
     comes from the precomputed table over the morph box (``aero="table"``,
     default) or is built at the exact shape (``aero="exact"``); with the table
@@ -323,7 +325,10 @@ class MorphingGullWingEnv(gym.Env):
 
     ## Version History
 
-    - v0: first version.
+    - v0: first version. Before release, the default ``substeps`` went from 2 to the
+      fewest RK4 steps of at most 20 ms (1 at the default 50 Hz): measured against
+      8 substeps, the attitude differs by under 0.01 deg over 30 s of PID turns
+      (README, "Speed").
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -337,7 +342,7 @@ class MorphingGullWingEnv(gym.Env):
         task: str = "turn",
         mesh="coarse",
         integrator: str = "rk4",
-        substeps: int = 2,
+        substeps: int | None = None,
         aero: str = "table",
         rtol: float = 1e-6,
         control_hz: float = 50.0,
@@ -389,12 +394,15 @@ class MorphingGullWingEnv(gym.Env):
         self.integrator = _choice("integrator", integrator, INTEGRATORS)
         self.aero = _choice("aero", aero, AEROS)
         self.observation = _choice("observation", observation, OBSERVATIONS)
-        if not isinstance(substeps, int | np.integer) or isinstance(substeps, bool):
-            raise ValueError(f"substeps={substeps!r}: must be an integer in [1, 100]")
-        self.substeps = int(_num("substeps", substeps, 1, 100))
         self.rtol = _num("rtol", rtol, 0.0, 1e-2, lo_open=True)
         self.control_hz = _num("control_hz", control_hz, 1.0, 1000.0, unit="Hz")
         self.dt = 1.0 / self.control_hz
+        if substeps is None:
+            # the fewest RK4 steps of at most MAX_RK4_STEP_S (README: their measured error)
+            substeps = max(1, math.ceil(round(self.dt / MAX_RK4_STEP_S, 9)))
+        if not isinstance(substeps, int | np.integer) or isinstance(substeps, bool):
+            raise ValueError(f"substeps={substeps!r}: must be an integer in [1, 100] or None")
+        self.substeps = int(_num("substeps", substeps, 1, 100))
         self.episode_s = _num("episode_s", episode_s, 0.0, 3600.0, lo_open=True, unit="s")
         self.max_steps = max(1, int(round(self.episode_s * self.control_hz)))
         self.heading_change = _range("heading_change_deg", heading_change_deg, 0.0, 180.0, "deg")

@@ -230,6 +230,7 @@ def test_reset_options_fix_the_draws():
         ({"integrator": "euler"}, "integrator"),
         ({"substeps": 0}, "substeps"),
         ({"substeps": 1.5}, "substeps"),
+        ({"substeps": "2"}, "substeps"),
         ({"control_hz": -5}, "control_hz"),
         ({"episode_s": 0}, "episode_s"),
         ({"heading_change_deg": (90, 30)}, "heading_change_deg"),
@@ -305,11 +306,12 @@ def test_episode_end_sets_is_success_and_time_limit_truncates():
 
 
 def test_adaptive_integrator_and_substeps_run_the_same_task():
-    """integrator="rkm" (the exact path) and RK4 with 2 or 4 substeps agree closely over
-    half a second of moving wings (the compiled path's approximation plus RK4 error)."""
+    """integrator="rkm" (the exact path) and RK4 with the default (1), 2 or 4 substeps
+    agree closely over half a second of moving wings (the compiled path's
+    approximation plus RK4 error)."""
     a = np.array([0.3, -0.3, 0.1, 0.1, 0.0], np.float32)
     res = {}
-    for kw in ({"integrator": "rkm"}, {"substeps": 2}, {"substeps": 4}):
+    for kw in ({"integrator": "rkm"}, {}, {"substeps": 2}, {"substeps": 4}):
         env = make(step_diagnostics=False, perturbation_scale=0.0, **kw)
         env.reset(seed=0)
         for _ in range(25):
@@ -339,3 +341,9 @@ def test_step_loads_agree_with_the_exact_lattice():
             assert np.abs(info[k] - exact[k]).max() <= 0.01 * scale, k
         if te or tr:
             break
+
+
+@pytest.mark.parametrize(("hz", "n"), [(50.0, 1), (100.0, 1), (30.0, 2), (10.0, 5)])
+def test_default_substeps_are_the_fewest_rk4_steps_of_at_most_20_ms(hz, n):
+    assert make(control_hz=hz).unwrapped.substeps == n
+    assert make(control_hz=hz, substeps=3).unwrapped.substeps == 3

@@ -179,3 +179,31 @@ def test_human_mode_renders_headless():
     env.reset(seed=0)
     env.step(np.zeros(5, np.float32))
     env.close()
+
+
+def test_default_rk4_step_is_converged_in_closed_loop():
+    """The default 20 ms RK4 step against 8 substeps (2.5 ms) over 30 s of PID turns,
+    the env's own loop: within 0.05 deg of attitude and 0.005 m/s of airspeed
+    (measured 0.005 deg and 1e-4 m/s), far inside the fast path's 1 deg / 1 m/s."""
+    import math
+
+    from agents.controllers import make_controller
+
+    runs = []
+    for sub in (None, 8):
+        env = make(substeps=sub)
+        obs, info = env.reset(seed=3)
+        pid = make_controller("pid", env)
+        pid.reset(obs, info)
+        out = []
+        for _ in range(1500):
+            obs, _, te, tr, info = env.step(pid(obs, info))
+            out.append((info["roll"], info["pitch"], info["heading"], info["airspeed"]))
+            assert not te
+        runs.append(np.array(out))
+    A, B = runs
+    d = np.abs(A - B)
+    d[:, 2] = np.abs((A[:, 2] - B[:, 2] + math.pi) % (2 * math.pi) - math.pi)
+    assert abs(info["heading_error_target"]) < math.radians(5)  # the turn is flown
+    assert math.degrees(d[:, :3].max()) < 0.05
+    assert d[:, 3].max() < 0.005
