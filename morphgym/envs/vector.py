@@ -52,6 +52,17 @@ def _mode(m) -> AutoresetMode:
     raise ValueError(f"autoreset_mode={m!r}: allowed: 'next_step', 'same_step'")
 
 
+# the float info keys of a step that did not end its episode, in the single env's
+# order, and where the AUX rows hold them (rows 0-2, 4, 8 and 16 are computed)
+_SCALAR_KEYS = (
+    "t", "psi_ref", "r_ref", "heading", "heading_target", "heading_error",
+    "heading_error_target", "altitude_error", "airspeed_error", "alpha", "beta", "airspeed",
+    "roll", "pitch", "climb_rate", "morph_velocity_ratio", "peak_morph_velocity_ratio",
+)  # fmt: skip
+_AUX_ROWS = np.array([3, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15])
+_AUX_COLS = np.array([5, 6, 11, 7, 1, 2, 0, 3, 4, 8, 9])
+
+
 class MorphingGullWingVectorEnv(VectorEnv):
     """N MorphingGullWing-v0 aircraft stepped together (module docstring).
 
@@ -378,6 +389,36 @@ class MorphingGullWingVectorEnv(VectorEnv):
             info.update(zip(DIAG_KEYS, self._D[i].copy(), strict=True))
         return info
 
+    def _add_info(self, vector_infos: dict, env_info: dict, env_num: int) -> dict:
+        """gymnasium's ``VectorEnv._add_info`` (gymnasium 1.x): the same arrays, dtypes
+        and masks, without building a default mask for every key that has one."""
+        N = self.num_envs
+        for key, value in env_info.items():
+            if key == "final_obs":
+                array = vector_infos.get("final_obs")
+                if array is None:
+                    array = np.full(N, fill_value=None, dtype=object)
+                array[env_num] = value
+            elif isinstance(value, dict):
+                array = self._add_info(vector_infos.get(key, {}), value, env_num)
+            else:
+                if key in vector_infos:
+                    array = vector_infos[key]
+                elif type(value) in (int, float, bool) or issubclass(type(value), np.number):
+                    array = np.zeros(N, dtype=type(value))
+                elif isinstance(value, np.ndarray):
+                    array = np.zeros((N, *value.shape), dtype=value.dtype)
+                else:
+                    array = np.full(N, fill_value=None, dtype=object)
+                array[env_num] = value
+            mkey = f"_{key}"
+            mask = vector_infos.get(mkey)
+            if mask is None:
+                mask = np.zeros(N, dtype=np.bool_)
+            mask[env_num] = True
+            vector_infos[key], vector_infos[mkey] = array, mask
+        return vector_infos
+
     def _vector_info(self, normal, special, own) -> dict:
         """Gymnasium's vector info (``VectorEnv._add_info`` over the envs in order) from
         the rows: the steps that did not end an episode as arrays over the envs (zero
@@ -395,52 +436,50 @@ class MorphingGullWingVectorEnv(VectorEnv):
         if normal.any():
             off = np.flatnonzero(~normal)
             aux = self._AUX
-
-            def col(v):
-                v = np.array(v, dtype=np.float64)
-                if off.size:
-                    v[off] = 0.0
-                return v
-
-            e_t0 = self._T0
-            target = self._PAR[:, K.P_TARGET]
             V = aux[:, 0]
-            cols = {
-                "t": self._T - e_t0,
-                "psi_ref": self._OF[:, 2],
-                "r_ref": self._OF[:, 3],
-                "heading": aux[:, 5],
-                "heading_target": target,
-                "heading_error": aux[:, 6],
-                "heading_error_target": aux[:, 11],
-                "altitude_error": aux[:, 7],
-                "airspeed_error": V - self._PAR[:, K.P_VREF],
-                "alpha": aux[:, 1],
-                "beta": aux[:, 2],
-                "airspeed": V,
-                "roll": aux[:, 3],
-                "pitch": aux[:, 4],
-                "climb_rate": aux[:, 8],
-                "morph_velocity_ratio": aux[:, 9],
-                "peak_morph_velocity_ratio": self._PEAK,
-                "commands": self._CMD,
-                "wind_e": np.broadcast_to(self._wind, (N, 3)),
-            }
-            for key, v in cols.items():
-                out[key] = col(v)
-                out[f"_{key}"] = normal.copy()
+            # the columns as rows of a few fresh arrays (each key its own row: what
+            # _add_info later writes into one key's row touches no other key)
+            S = np.empty((len(_SCALAR_KEYS) + len(REWARD_TERMS), N))
+            S[0] = self._T - self._T0
+            S[1] = self._OF[:, 2]
+            S[2] = self._OF[:, 3]
+            S[4] = self._PAR[:, K.P_TARGET]
+            S[8] = V - self._PAR[:, K.P_VREF]
+            S[_AUX_ROWS] = aux[:, _AUX_COLS].T
+            S[16] = self._PEAK
+            S[len(_SCALAR_KEYS) :] = self._TERMS.T
+            cmd = self._CMD.copy()
+            wind = np.empty((N, 3))
+            wind[:] = self._wind
+            diag = self._envs[0].step_diagnostics
+            D = np.ascontiguousarray(self._D.transpose(1, 0, 2)) if diag else None
+            if off.size:
+                S[:, off] = 0.0
+                cmd[off] = 0.0
+                wind[off] = 0.0
+                if diag:
+                    D[:, off] = 0.0
+            nk = len(_SCALAR_KEYS) + 2 + len(REWARD_TERMS) + 2 + (len(DIAG_KEYS) if diag else 0)
+            M = np.empty((nk, N), dtype=np.bool_)
+            M[:] = normal
+            m = iter(M)
+            for j, key in enumerate(_SCALAR_KEYS):
+                out[key] = S[j]
+                out[f"_{key}"] = next(m)
+            out["commands"], out["_commands"] = cmd, next(m)
+            out["wind_e"], out["_wind_e"] = wind, next(m)
             rt = {}
             for j, name in enumerate(REWARD_TERMS):
-                rt[name] = col(self._TERMS[:, j])
-                rt[f"_{name}"] = normal.copy()
+                rt[name] = S[len(_SCALAR_KEYS) + j]
+                rt[f"_{name}"] = next(m)
             out["reward_terms"] = rt
-            out["_reward_terms"] = normal.copy()
+            out["_reward_terms"] = next(m)
             out["termination"] = np.full(N, None, dtype=object)
-            out["_termination"] = normal.copy()
-            if self._envs[0].step_diagnostics:
+            out["_termination"] = next(m)
+            if diag:
                 for j, key in enumerate(DIAG_KEYS):
-                    out[key] = col(self._D[:, j])
-                    out[f"_{key}"] = normal.copy()
+                    out[key] = D[j]
+                    out[f"_{key}"] = next(m)
         for i in sorted(special):
             out = self._add_info(out, special[i], i)
         return out

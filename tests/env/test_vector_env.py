@@ -152,3 +152,29 @@ def test_bad_arguments():
         vec.step(np.zeros((3, 5)))
     with pytest.raises(ValueError, match="non-finite"):
         vec.step(np.array([[0.0] * 5, [np.nan] + [0.0] * 4]))
+
+
+def test_add_info_equals_gymnasiums():
+    """The batched env's own ``_add_info`` builds what gymnasium's does (arrays, dtypes,
+    masks), for every kind of value a step or reset info holds."""
+    from gymnasium.vector.vector_env import VectorEnv
+
+    vec = gym.make_vec(ID, num_envs=3, vectorization_mode="vector_entry_point").unwrapped
+    infos = [
+        {"t": 0.5, "k": 3, "ok": True, "f32": np.float32(2.5), "v": np.arange(3.0),
+         "none": None, "name": "alpha", "sub": {"a": 1.0, "b": np.ones(2)},
+         "final_obs": np.zeros(4)},
+        {"t": 1.5, "sub": {"a": 2.0}, "new": np.int64(7)},
+        {"ok": False, "v": np.ones(3), "final_obs": np.ones(4), "name": None},
+    ]  # fmt: skip
+    ours, ref = {}, {}
+    for i, info in enumerate(infos):
+        ours = vec._add_info(ours, info, i)
+        ref = VectorEnv._add_info(vec, ref, info, i)
+    _same(ours, ref)
+
+    def dtypes(d):
+        return {k: dtypes(v) if isinstance(v, dict) else np.asarray(v).dtype for k, v in d.items()}
+
+    assert dtypes(ours) == dtypes(ref)
+    vec.close()
