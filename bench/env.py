@@ -478,12 +478,14 @@ def main(argv=None):
     res["pendulum_steps_per_s"], res["pendulum_steps_per_cpu_s"] = run_pendulum(20000, args.seed)
     res["steps_per_s"] = res["default"]["steps_per_s"]
     res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
+    # before the batched run: after numba's parallel loops its idle worker threads
+    # compete with the exact path's LAPACK calls (measured: 13 against 106-200 steps/s)
+    res["exact_aero"] = run_exact_aero(max(20, args.steps // 10), args.seed)
+    res["exact_steps_per_s"] = res["exact_aero"]["steps_per_s"]
     # N x steps / 16 env steps: a few seconds, episodes ending and restarting throughout
     res["batched_64"] = run_batched(64, max(1, args.steps // 16), args.seed)
     res["batched_steps_per_s"] = res["batched_64"]["steps_per_s"]
     res["batched_steps_per_cpu_s"] = res["batched_64"]["steps_per_cpu_s"]
-    res["exact_aero"] = run_exact_aero(max(20, args.steps // 10), args.seed)
-    res["exact_steps_per_s"] = res["exact_aero"]["steps_per_s"]
     print(
         f"batched N=64     {res['batched_steps_per_s']:6.0f} env steps/s "
         f"({res['batched_steps_per_cpu_s']:.0f} per CPU s); exact-basis aero "
