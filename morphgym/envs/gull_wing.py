@@ -857,15 +857,7 @@ class MorphingGullWingEnv(gym.Env):
     def _step_fused(self, action):
         """:meth:`step` through one compiled call (:func:`_kernels.fused_step`): the
         table-aero path in constant wind, with the arithmetic of the separate calls."""
-        try:
-            a_in = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action={action!r}: expected {self._na} numbers") from None
-        if a_in.shape != self._act_shape:
-            raise ValueError(
-                f"action shape {a_in.shape}: expected {self._act_shape} "
-                f"({', '.join(self.action_names)})"
-            )
+        a_in = self._action_array(action)
         k = self._k + 1
         if k >= self._T.shape[0]:
             self._grow_record()
@@ -960,8 +952,8 @@ class MorphingGullWingEnv(gym.Env):
     def _grid(self, V: float) -> float:
         return float(round(V / TRIM_SPEED_STEP) * TRIM_SPEED_STEP)
 
-    def _command(self, action):
-        """(clipped action, commands [morph (rad)..., throttle], mean squared action change)."""
+    def _action_array(self, action) -> np.ndarray:
+        """The action as float64 of the action space's shape, or ValueError naming it."""
         try:
             a = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError):
@@ -971,6 +963,11 @@ class MorphingGullWingEnv(gym.Env):
                 f"action shape {a.shape}: expected {self._act_shape} "
                 f"({', '.join(self.action_names)})"
             )
+        return a
+
+    def _command(self, action):
+        """(clipped action, commands [morph (rad)..., throttle], mean squared action change)."""
+        a = self._action_array(action)
         buf = np.empty(self._na + self.n + 1)  # one allocation for both (hot path)
         a_c = buf[: self._na]
         cmd = buf[self._na :]
