@@ -85,7 +85,7 @@ def rhs_costs(ac, mesh, n_eval=5000, repeats=5):
     Qs = rng.uniform(ac.q_lower, ac.q_upper, (n_eval, n))
     fp = sim.fast
     L = fp.mass[4].shape[0]
-    ws = workspace(n, L)
+    ws = workspace(n, L, fp.mass[0].shape[0] + 1)
     yd = np.empty_like(y0)
     Yh = np.repeat(y0[None], n_eval, axis=0)
     Ym = Yh.copy()
@@ -245,7 +245,7 @@ def main(argv=None):
     # breakdown of the step: one RHS evaluation held and moving (the moving one takes
     # the mass lumps' q-derivatives, analytic: one pose and the twists, at every stage)
     fp = sim.fast
-    ws2 = workspace(n, fp.mass[4].shape[0])
+    ws2 = workspace(n, fp.mass[4].shape[0], fp.mass[0].shape[0] + 1)
     yd = np.empty_like(y0)
     Yh = np.repeat(y0[None], 5000, axis=0)
     Ym = Yh.copy()

@@ -125,21 +125,24 @@ def _stencil(nodes, start, m, t, w):
 @njit(cache=True)
 def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
     """The tabulated basis at shape q (rad) and density rho into QF, QM (3, K, K),
-    Jp (3, n, P), Mp (3, P) (one scratch array of 6 floats per moving panel is
-    allocated).
+    Jp (3, n, P), Mp (3, P), in the table's own panel order (:attr:`AeroTable.perm`).
+    No heap allocation.
 
-    tab = :attr:`AeroTable.arrays`; ws = :func:`table_workspace`. Jp must be zero
-    on entry where no morph variable moves a panel (only the moving entries are
-    written). q outside the box is clipped to it (the hard stops keep it inside).
+    tab = :attr:`AeroTable.arrays`; ws = :func:`table_workspace`. Only the upper
+    triangles (a <= b) of QF and QM are written: they are symmetric, and the loads
+    (:func:`~morphgym.aero.basis.basis_loads_into`) read only those
+    (:meth:`AeroTable.basis` returns them whole). Jp must be zero on entry where no
+    morph variable moves a panel (only the moving entries are written). q outside the
+    box is clipped to it (the hard stops keep it inside).
 
     The pair tables are summed in float32, as they are stored: twice the lanes per
     vector instruction, and half the bytes of a float64 accumulator to load and
-    store per pass, which bound the pass. The rounding this adds (~1e-7 of the peak
-    loads) is three orders below the table's interpolation error (``tol``). No
-    fastmath: a reassociated sum would depend on where the compiler inlines the
-    kernel, and the batched rows must equal single steps bit for bit.
+    store per pass. The rounding this adds (~1e-7 of the peak loads) is three orders
+    below the table's interpolation error (``tol``). No fastmath: a reassociated sum
+    would depend on where the compiler inlines the kernel, and the batched rows must
+    equal single steps bit for bit.
     """
-    nodes, noff, T, pairs, poff, pidx, pptr, PT, ptoff, Mp0 = tab
+    nodes, noff, T, pairs, poff, umap, pptr, PT, ptoff, Mp0 = tab
     W, J0, acc = ws
     n = q.shape[0]
     for i in range(n):
@@ -151,40 +154,39 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
         i = pairs[k, 0]
         j = pairs[k, 1]
         mj = noff[j + 1] - noff[j]
-        base = poff[k]
-        for a in range(4):
-            # four rows per pass over acc: the pass is bound by loads and stores of acc
-            row_a = base + (J0[i] + a) * mj + J0[j]
-            wa = W[i, a]
-            w0 = np.float32(wa * W[j, 0])
-            w1 = np.float32(wa * W[j, 1])
-            w2 = np.float32(wa * W[j, 2])
-            w3 = np.float32(wa * W[j, 3])
-            for r in range(L):
-                acc[r] += (w0 * T[row_a, r] + w1 * T[row_a + 1, r] + w2 * T[row_a + 2, r]
-                           + w3 * T[row_a + 3, r])  # fmt: skip
-    K = QF.shape[1]
-    r = 0
-    for c in range(3):
-        for a in range(K):
-            for b in range(a, K):
-                v = rho * acc[r]
-                QF[c, a, b] = v
-                QF[c, b, a] = v
-                r += 1
-    for c in range(3):
-        for a in range(K):
-            for b in range(a, K):
-                v = rho * acc[r]
-                QM[c, a, b] = v
-                QM[c, b, a] = v
-                r += 1
-    for c in range(3):
-        for j in range(Mp.shape[1]):
-            Mp[c, j] = Mp0[c, j]
-    # the moving panels' maps: combined in a contiguous pass (it vectorises), then
-    # scattered to their panels (the same products and sums as element by element)
-    tmp = np.empty(6 * pptr[n])
+        # the pair's 16 stencil rows in one pass over acc (fewer loads and stores of
+        # acc per product than four rows per pass)
+        r0 = poff[k] + J0[i] * mj + J0[j]
+        r1 = r0 + mj
+        r2 = r1 + mj
+        r3 = r2 + mj
+        a0, a1, a2, a3 = W[i, 0], W[i, 1], W[i, 2], W[i, 3]
+        b0, b1, b2, b3 = W[j, 0], W[j, 1], W[j, 2], W[j, 3]
+        w00, w01 = np.float32(a0 * b0), np.float32(a0 * b1)
+        w02, w03 = np.float32(a0 * b2), np.float32(a0 * b3)
+        w10, w11 = np.float32(a1 * b0), np.float32(a1 * b1)
+        w12, w13 = np.float32(a1 * b2), np.float32(a1 * b3)
+        w20, w21 = np.float32(a2 * b0), np.float32(a2 * b1)
+        w22, w23 = np.float32(a2 * b2), np.float32(a2 * b3)
+        w30, w31 = np.float32(a3 * b0), np.float32(a3 * b1)
+        w32, w33 = np.float32(a3 * b2), np.float32(a3 * b3)
+        for r in range(L):
+            s0 = w00 * T[r0, r] + w01 * T[r0 + 1, r] + w02 * T[r0 + 2, r] + w03 * T[r0 + 3, r]
+            s1 = w10 * T[r1, r] + w11 * T[r1 + 1, r] + w12 * T[r1 + 2, r] + w13 * T[r1 + 3, r]
+            s2 = w20 * T[r2, r] + w21 * T[r2 + 1, r] + w22 * T[r2 + 2, r] + w23 * T[r2 + 3, r]
+            s3 = w30 * T[r3, r] + w31 * T[r3 + 1, r] + w32 * T[r3 + 2, r] + w33 * T[r3 + 3, r]
+            acc[r] += (s0 + s1) + (s2 + s3)
+    # the upper triangles through a flat map (a nested triangle loop costs twice this)
+    F = QF.reshape(-1)
+    M = QM.reshape(-1)
+    h = umap.shape[0]
+    for r in range(h):
+        F[umap[r]] = rho * acc[r]
+    for r in range(h):
+        M[umap[r]] = rho * acc[h + r]
+    # the moving panels' maps: variable i moves panels pptr[i]:pptr[i + 1] of the
+    # table's order, contiguous, so the combination writes them in place (slices:
+    # loops over offset indices into PT do not vectorise)
     for i in range(n):
         s0 = pptr[i]
         ns = pptr[i + 1] - s0
@@ -193,19 +195,19 @@ def table_basis_into(q, rho, tab, QF, QM, Jp, Mp, ws):
         # PT block of variable i: (nodes_i, 6, ns), rows Mp xyz then Jp[:, i] xyz
         st = 6 * ns
         o0 = ptoff[i] + J0[i] * st
-        a0 = PT[o0 : o0 + st]
-        a1 = PT[o0 + st : o0 + 2 * st]
-        a2 = PT[o0 + 2 * st : o0 + 3 * st]
-        a3 = PT[o0 + 3 * st : o0 + 4 * st]
         w0, w1, w2, w3 = W[i, 0], W[i, 1], W[i, 2], W[i, 3]
-        b0 = 6 * s0
-        for e in range(st):
-            tmp[b0 + e] = w0 * a0[e] + w1 * a1[e] + w2 * a2[e] + w3 * a3[e]
-        for c in range(3):
-            for s in range(ns):
-                j = pidx[s0 + s]
-                Mp[c, j] = tmp[b0 + c * ns + s]
-                Jp[c, i, j] = tmp[b0 + (3 + c) * ns + s]
+        for c in range(6):
+            o = o0 + c * ns
+            p0 = PT[o : o + ns]
+            p1 = PT[o + st : o + st + ns]
+            p2 = PT[o + 2 * st : o + 2 * st + ns]
+            p3 = PT[o + 3 * st : o + 3 * st + ns]
+            out = Mp[c, s0 : s0 + ns] if c < 3 else Jp[c - 3, i, s0 : s0 + ns]
+            for e in range(ns):
+                out[e] = w0 * p0[e] + w1 * p1[e] + w2 * p2[e] + w3 * p3[e]
+    for c in range(3):  # the panels no variable moves
+        for j in range(pptr[n], Mp.shape[1]):
+            Mp[c, j] = Mp0[c, j]
 
 
 @njit(cache=True)
@@ -474,8 +476,11 @@ class AeroTable:
         nodes: list of (m_i,) node sets per morph variable, rad.
         anchor: (n,) reference shape of the cut expansion, rad.
         arrays: the flat arrays :func:`table_basis_into` takes (the pair tables T
-            in float32, accumulated in float64).
-        cA1: (P,) parasite 0.5 cd0 A at rho = 1 (multiply by rho).
+            in float32; the panels in the order ``perm``).
+        perm: (P,) int, the evaluation's panel order: its panel j is the lattice's
+            panel ``perm[j]`` (each variable's moving panels contiguous).
+        cA1: (P,) parasite 0.5 cd0 A at rho = 1 (multiply by rho), lattice order;
+            ``cA1_eval`` the same in the order ``perm``.
         meta: build facts (bases built, build time s, grid errors, key).
     """
 
@@ -484,13 +489,24 @@ class AeroTable:
         # call, and single precision (relative rounding 6e-8) is far below the
         # interpolation error (~3e-4) while it halves the bytes read
         T = np.ascontiguousarray(arrays[2], dtype=np.float32)
-        self.arrays = arrays = (*arrays[:2], T, *arrays[3:])
+        self._stored = stored = (*arrays[:2], T, *arrays[3:])  # the file's layout
+        nodes, noff, _, pairs, poff, pidx, pptr, PT, ptoff, Mp0 = stored
+        P = cA1.shape[0]
+        # the evaluation's panel order: each variable's moving panels contiguous (in
+        # pidx order, as PT holds them), then the panels no variable moves
+        perm = np.concatenate([pidx, np.setdiff1d(np.arange(P), pidx)]).astype(np.int64)
+        # flat offsets of the packed upper triangles in a (3, K, K) array
+        umap = np.array([(c * K + a) * K + b for c in range(3) for a in range(K)
+                         for b in range(a, K)], dtype=np.int64)  # fmt: skip
+        self.arrays = (nodes, noff, T, pairs, poff, umap, pptr, PT, ptoff,
+                       np.ascontiguousarray(Mp0[:, perm]))  # fmt: skip
+        self.perm = perm
         self.cA1 = cA1
+        self.cA1_eval = np.ascontiguousarray(cA1[perm])
         self.anchor = anchor
         self.K = K
         self.n = K - 6
         self.meta = meta
-        nodes, noff = arrays[0], arrays[1]
         self.nodes = [nodes[noff[i] : noff[i + 1]] for i in range(self.n)]
         self._ws = table_workspace(self.n, packed_size(K))
 
@@ -498,18 +514,33 @@ class AeroTable:
     def nbytes(self) -> int:
         return int(sum(a.nbytes for a in self.arrays) + self.cA1.nbytes)
 
-    def basis(self, q, rho):
-        """(QF, QM, Jp, cA, Mp) at shape q (rad) and density rho (kg/m^3), as
-        :func:`~morphgym.aero.basis.direct_basis` returns them."""
+    def basis_eval(self, q, rho):
+        """(QF, QM, Jp, cA, Mp) at shape q (rad) and density rho (kg/m^3) as the
+        compiled evaluation leaves them: QF, QM upper triangles only (zero below), the
+        panels in the order :attr:`perm` (what the compiled step's right-hand side
+        uses, so that a path built on these equals it bit for bit)."""
         q = np.ascontiguousarray(q, dtype=float)
         if q.shape != (self.n,) or not np.all(np.isfinite(q)):
             raise ValueError(f"q={q!r}: expected {self.n} finite morph values (rad)")
         P = self.cA1.shape[0]
-        QF = np.empty((3, self.K, self.K))
-        QM = np.empty((3, self.K, self.K))
+        QF = np.zeros((3, self.K, self.K))
+        QM = np.zeros((3, self.K, self.K))
         Jp = np.zeros((3, self.n, P))
         Mp = np.empty((3, P))
         table_basis_into(q, float(rho), self.arrays, QF, QM, Jp, Mp, self._ws)
+        return QF, QM, Jp, rho * self.cA1_eval, Mp
+
+    def basis(self, q, rho):
+        """(QF, QM, Jp, cA, Mp) at shape q (rad) and density rho (kg/m^3), as
+        :func:`~morphgym.aero.basis.direct_basis` returns them (whole symmetric QF,
+        QM; the lattice's panel order)."""
+        QF, QM, Jk, _, Mk = self.basis_eval(q, rho)
+        QF += np.triu(QF, 1).transpose(0, 2, 1)
+        QM += np.triu(QM, 1).transpose(0, 2, 1)
+        Jp = np.zeros_like(Jk)
+        Jp[:, :, self.perm] = Jk
+        Mp = np.empty_like(Mk)
+        Mp[:, self.perm] = Mk
         return QF, QM, Jp, rho * self.cA1, Mp
 
     # ------------------------------------------------------------- building
@@ -671,7 +702,7 @@ class AeroTable:
             np.savez(
                 fh, cA1=self.cA1, anchor=self.anchor, K=np.array(self.K),
                 meta=np.array(json.dumps(self.meta)),
-                **dict(zip(self._NAMES, self.arrays, strict=True)),
+                **dict(zip(self._NAMES, self._stored, strict=True)),
             )  # fmt: skip
         os.replace(tmp, path)
 

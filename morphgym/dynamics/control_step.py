@@ -17,6 +17,7 @@ from morphgym.aero.table import packed_size, table_basis_into, table_workspace
 from morphgym.dynamics.actuators import pdot_into
 from morphgym.dynamics.eom import eom_diag
 from morphgym.dynamics.fast import FastPath, _checked_step, _mid_into, rhs_into, workspace
+from morphgym.dynamics.mass import mass_scratch_rows
 
 
 @njit(cache=True)
@@ -114,18 +115,18 @@ def table_steps_diag_own(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero
     n = qc.shape[0]
     L = mass[4].shape[0]
     ny = y.shape[0]
-    bufs = (workspace(n, L), np.empty((5, ny)), np.empty(ny),
+    bufs = (workspace(n, L, mass[0].shape[0] + 1), np.empty((5, ny)), np.empty(ny),
             table_workspace(n, 3 * (6 + n) * (7 + n)), np.empty(n), last, np.empty(n))  # fmt: skip
     cache = (np.empty((L, 3)), np.empty((3, 3)))
     return table_steps_diag(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
                             cache, envl, bufs, diag_on, out)  # fmt: skip
 
 
-def step_buffers(n, L, ny, K):
+def step_buffers(n, L, ny, K, nb):
     """Scratch of :func:`table_steps` (fast.workspace, RK4 stages, the new state, table
-    workspace, mid-step shape, last tabulated shape + valid flag, pdot)."""
+    workspace, mid-step shape, last tabulated shape + valid flag, pdot); nb bodies."""
     return (
-        workspace(n, L), np.empty((5, ny)), np.empty(ny), table_workspace(n, packed_size(K)),
+        workspace(n, L, nb), np.empty((5, ny)), np.empty(ny), table_workspace(n, packed_size(K)),
         np.empty(n), np.zeros(n + 1), np.empty(n),
     )  # fmt: skip
 
@@ -162,9 +163,10 @@ class TableStepper:
                 )
             self.rho = float(sim.config.rho)
             P = self.table.cA1.shape[0]
+            # the table's own panel order (AeroTable.perm); QF, QM: upper triangles
             self.aero = (
-                np.empty((3, K, K)), np.empty((3, K, K)), np.zeros((3, self.n, P)),
-                self.rho * self.table.cA1, np.empty((3, P)), True,
+                np.zeros((3, K, K)), np.zeros((3, K, K)), np.zeros((3, self.n, P)),
+                self.rho * self.table.cA1_eval, np.zeros((3, P)), True,
             )  # fmt: skip
             self.tab = self.table.arrays
         else:
@@ -173,7 +175,7 @@ class TableStepper:
             self.aero = fp._aero
             self.tab = _EMPTY_TAB
         ny = 14 + 2 * self.n
-        self.bufs = step_buffers(self.n, fp.mass[4].shape[0], ny, K)
+        self.bufs = step_buffers(self.n, fp.mass[4].shape[0], ny, K, fp.mass[0].shape[0] + 1)
 
     def step_diag(self, y, qc, thr, n_sub, out, diag_on=True):
         """:meth:`step` and, with ``diag_on``, the diagnostics at the state reached into
@@ -221,14 +223,15 @@ def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on,
         done[k] = d
 
 
-def batch_buffers(N, n, L, ny, K, P):
-    """Per-row arrays of :func:`table_steps_batch` (see its unpacking for the order)."""
+def batch_buffers(N, n, L, ny, K, P, nb):
+    """Per-row arrays of :func:`table_steps_batch` (see its unpacking for the order);
+    nb bodies."""
     z = np.zeros
     return (
         z((N, 3, K, K)), z((N, 3, K, K)), z((N, 3, n, P)), z((N, 3, P)),
         z((N, L, 3)), z((N, 3, 3)), z((N, n)), z((N, 5, 3)), z((N, 3, 3)), z((N, 3, 3)),
         z((N, 6 + n)), z((N, 4, 3)),
-        z((N, L, 3)), z((N, L, 3)), z((N, n), dtype=np.uint8),
+        z((N, mass_scratch_rows(nb), 3)), z((N, L, 3)), z((N, n), dtype=np.uint8),
         z((N, 5, ny)), z((N, ny)), z((N, n, 4)), z((N, n), dtype=np.int64),
         z((N, packed_size(K)), dtype=np.float32), z((N, n)), z((N, n + 1)), z((N, n)),
     )  # fmt: skip
@@ -253,9 +256,8 @@ class BatchTableStepper:
         fp = single.fp
         n = single.n
         K = 6 + n
-        self.B = batch_buffers(
-            self.N, n, fp.mass[4].shape[0], 14 + 2 * n, K, single.table.cA1.shape[0]
-        )
+        L, P, nb = fp.mass[4].shape[0], single.table.cA1.shape[0], fp.mass[0].shape[0] + 1
+        self.B = batch_buffers(self.N, n, L, 14 + 2 * n, K, P, nb)
         self.codes = np.zeros(self.N, dtype=np.int64)
         self.done = np.zeros(self.N, dtype=np.int64)
         self.diag = np.zeros((self.N, 10, 3))
@@ -292,7 +294,9 @@ class TableFastPath(FastPath):
     def _build(self, q):
         if not self.aero_on:
             return self._aero
-        QF, QM, Jp, cA, Mp = self.table.basis(q, self.rho)
+        # the compiled step's layout (panel order, upper triangles): sim.step on this
+        # path equals the env's compiled step bit for bit
+        QF, QM, Jp, cA, Mp = self.table.basis_eval(q, self.rho)
         return (QF, QM, Jp, cA, Mp, True)
 
     def advance(self, y, qc, thr, h, n_steps):
@@ -324,19 +328,19 @@ def pack_step_model(stepper) -> tuple:
     fp = stepper.fp
     act, thrust, mass, env, envl = fp.act, fp.thrust, fp.mass, fp.env, fp.envl
     parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model, bm = mass
-    nodes, noff, T, pairs, poff, pidx, pptr, PT, ptoff, Mp0 = stepper.tab
+    nodes, noff, T, pairs, poff, umap, pptr, PT, ptoff, Mp0 = stepper.tab
     QF, QM, Jp, cA, Mp, on = stepper.aero
     fparts = [*act, thrust[2], thrust[3], axis, hinge, gains, X0, m, J_ref, bm[0], bm[1],
               bm[2], nodes, PT, Mp0, QF, QM, Jp, cA, Mp, env[0],
               np.zeros(stepper.n + 1)]  # fmt: skip
     F = np.concatenate([np.ascontiguousarray(a, dtype=np.float64).ravel() for a in fparts])
-    ints = (parent, body, noff, pairs, poff, pidx, pptr, ptoff)
+    ints = (parent, body, noff, pairs, poff, umap, pptr, ptoff)
     Ix = np.concatenate([np.asarray(a, dtype=np.int64).ravel() for a in ints])
     U8 = np.ascontiguousarray(coupled, dtype=np.uint8)
     T32 = np.ascontiguousarray(T, dtype=np.float32)
     n = stepper.n
     meta = np.array([n, parent.shape[0], X0.shape[0], bm[0].shape[0], QF.shape[1],
-                     cA.shape[0], nodes.shape[0], pairs.shape[0], pidx.shape[0],
+                     cA.shape[0], nodes.shape[0], pairs.shape[0], umap.shape[0],
                      PT.shape[0], int(model), int(bool(on))], dtype=np.int64)  # fmt: skip
     S = np.array([thrust[0], thrust[1], delta, m_tot, float(env[2]), float(env[3]),
                   *[float(v) for v in envl], stepper.rho])  # fmt: skip
@@ -352,7 +356,7 @@ def _cut(F, o, k):
 def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
     """The tuples of :func:`pack_step_model` rebuilt as views: (act, thrust, mass, tab,
     aero, env, envl, last, rho), env with the given wind_e."""
-    n, nj, L, nb, K, P, nn, npair, npidx, nPT, model, on = (
+    n, nj, L, nb, K, P, nn, npair, numap, nPT, model, on = (
         meta[0], meta[1], meta[2], meta[3], meta[4], meta[5], meta[6], meta[7], meta[8],
         meta[9], meta[10], meta[11],
     )  # fmt: skip
@@ -402,14 +406,14 @@ def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
     x, i = _cut(Ix, i, 2 * npair)
     pairs = x.reshape((npair, 2))
     poff, i = _cut(Ix, i, npair)
-    pidx, i = _cut(Ix, i, npidx)
+    umap, i = _cut(Ix, i, numap)
     pptr, i = _cut(Ix, i, n + 1)
     ptoff, i = _cut(Ix, i, n)
     act = (a0, a1, a2, a3, a4)
     thrust = (S[0], S[1], dir_b, point_b)
     mass = (parent, axis, hinge, gains, X0, body, m, U8, S[2], S[3], J_ref, model,
             (bm0, bm1, bm2))  # fmt: skip
-    tab = (nodes, noff, T32, pairs, poff, pidx, pptr, PT, ptoff, Mp0)
+    tab = (nodes, noff, T32, pairs, poff, umap, pptr, PT, ptoff, Mp0)
     aero = (QF, QM, Jp, cA, Mp, on != 0)
     env = (g_e, wind_e, S[4] != 0.0, S[5] != 0.0)
     envl = (S[6], S[7], S[8], S[9], S[10], S[11] != 0.0)

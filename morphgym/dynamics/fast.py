@@ -26,7 +26,11 @@ from numba import njit
 from morphgym.aero.basis import basis_loads_into, direct_basis
 from morphgym.dynamics.actuators import hard_stops, pdot_into
 from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
-from morphgym.dynamics.mass import body_mass_rates_moments, body_moments
+from morphgym.dynamics.mass import (
+    body_mass_rates_moments_into,
+    body_moments,
+    mass_scratch_rows,
+)
 
 
 @njit(cache=True)
@@ -37,15 +41,17 @@ def _pdot(q, p, qc, omega, zeta, lower, upper, rate_limit):
 
 
 @njit(cache=True)
-def workspace(n, L):
-    """Scratch arrays of :func:`rhs_into` for n morph variables and L mass lumps:
-    (pdot (n,), vec (5, 3) = d, dd, ddd, h_rel, hdot_rel, Jdot (3, 3), C_eb (3, 3),
-    x (6 + n,) aero inputs, loads (4, 3) = F_aero, M_aero, F_ext, tau_ext (less
-    gravity), Vl (L, 3), Al (L, 3) lump velocities and accelerations, need (n,) uint8
-    the morph variables that move)."""
+def workspace(n, L, nb):
+    """Scratch arrays of :func:`rhs_into` for n morph variables, L mass lumps and nb
+    bodies: (pdot (n,), vec (5, 3) = d, dd, ddd, h_rel, hdot_rel, Jdot (3, 3), C_eb
+    (3, 3), x (6 + n,) aero inputs, loads (4, 3) = F_aero, M_aero, F_ext, tau_ext
+    (less gravity), Vl (:func:`~morphgym.dynamics.mass.mass_scratch_rows`, 3) the mass
+    model's scratch, Al (L, 3) lump accelerations, need (n,) uint8 the morph
+    variables that move)."""
     return (
         np.empty(n), np.empty((5, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(6 + n),
-        np.empty((4, 3)), np.empty((L, 3)), np.empty((L, 3)), np.empty(n, dtype=np.uint8),
+        np.empty((4, 3)), np.empty((mass_scratch_rows(nb), 3)), np.empty((L, 3)),
+        np.empty(n, dtype=np.uint8),
     )  # fmt: skip
 
 
@@ -89,7 +95,8 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
         # body-level sums (docs/design.md section 9, item 3): the lumps' derivative
         # tables would cost ten times as much and a moving shape needs them anew at
         # every stage
-        body_mass_rates_moments(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot)
+        body_mass_rates_moments_into(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot,
+                                     Vl)  # fmt: skip
         if model == 1:  # inertia_only: Jdot only (CM held at O, no h_rel terms)
             vec[:, :] = 0.0
         J = Jo
@@ -153,7 +160,7 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
     Returns (ydot, pdot, F_aero_b, M_aero_b, J, Jdot, d, dd, ddd, h_rel, diag (8, 3)
     = M1..M4, F1..F4, C_eb).
     """
-    ws = workspace(qc.shape[0], mass[4].shape[0])
+    ws = workspace(qc.shape[0], mass[4].shape[0], mass[0].shape[0] + 1)
     ydot = np.empty_like(y)
     J = rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot).copy()
     pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
@@ -261,7 +268,7 @@ def rk4_run_record(y, qc, thr, h, n_sub, n_out, act, thrust, mass, aero, env, ca
     (y_last the last finite state); 2 y_last left the envelope at step j (1..n_sub)
     of interval ``done``.
     """
-    ws = workspace(qc.shape[0], mass[4].shape[0])
+    ws = workspace(qc.shape[0], mass[4].shape[0], mass[0].shape[0] + 1)
     ks = np.empty((5, y.shape[0]))
     Y = np.empty((n_out, y.shape[0]))
     y = y.copy()
@@ -437,7 +444,7 @@ def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env,
     Jp = np.empty(Jp3.shape[1:])
     Mp = np.empty(Mp3.shape[1:])
     aero = (QF, QM, Jp, cA, Mp, aero_on)
-    ws = workspace(n, mass[4].shape[0])
+    ws = workspace(n, mass[4].shape[0], mass[0].shape[0] + 1)
     ks = np.empty((5, y.shape[0]))
     y = y.copy()
     y_new = np.empty_like(y)

@@ -76,7 +76,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from morphgym.geometry.kinematics import body_poses, body_twists, transform_points
+from morphgym.geometry.kinematics import (
+    body_poses,
+    body_poses_into,
+    body_twists,
+    transform_points,
+)
 
 MODES = ("fd", "twist", "analytic")
 DEFAULT_DELTA = 1.0e-4  # rad: virtual-displacement step of the "fd" mode
@@ -644,13 +649,32 @@ def body_mass_rates_moments(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec,
     ``S = R S0 + M t`` and ``E = R E0 R^T + u t^T + t u^T + M t t^T`` with
     ``u = R S0``, the lump sums of the moved lumps up to round-off, without moving
     them. Fills Jo, vec (5, 3) and Jdot as :func:`body_mass_rates`."""
+    scr = np.empty((mass_scratch_rows(parent.shape[0] + 1), 3))
+    body_mass_rates_moments_into(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot, scr)
+
+
+@njit(cache=True)
+def mass_scratch_rows(nb):
+    """Rows of the (rows, 3) scratch of :func:`body_mass_rates_moments_into` for nb
+    bodies: poses R and moments E (3 nb each), offsets t (nb), fields B (5 nb), and
+    a joint rotation (3)."""
+    return 12 * nb + 3
+
+
+@njit(cache=True)
+def body_mass_rates_moments_into(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot,
+                                 scr):  # fmt: skip
+    """:func:`body_mass_rates_moments` with its scratch scr (:func:`mass_scratch_rows`,
+    3) passed in: no heap allocation (it runs at every RK4 stage)."""
     M, S0, E0 = bm
     nb = parent.shape[0] + 1
-    R = np.empty((nb, 3, 3))
-    t = np.empty((nb, 3))
-    B = np.zeros((nb, 5, 3))
-    E = np.empty((nb, 3, 3))
-    body_poses(parent, axis, hinge, gains, q, R, t)
+    R = scr[: 3 * nb].reshape((nb, 3, 3))
+    E = scr[3 * nb : 6 * nb].reshape((nb, 3, 3))
+    t = scr[6 * nb : 7 * nb]
+    B = scr[7 * nb : 12 * nb].reshape((nb, 5, 3))
+    Rot = scr[12 * nb : 12 * nb + 3]
+    B[:, :, :] = 0.0
+    body_poses_into(parent, axis, hinge, gains, q, R, t, Rot)
     for k in range(nb):
         Mk = M[k]
         t0, t1, t2 = t[k, 0], t[k, 1], t[k, 2]

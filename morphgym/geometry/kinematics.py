@@ -50,11 +50,17 @@ def body_poses(parent, axis, hinge, gains, q, R, t):
     Scalar loops (no temporaries or BLAS calls on 3x3 products): the mass
     model calls this for every virtual displacement.
     """
+    body_poses_into(parent, axis, hinge, gains, q, R, t, np.empty((3, 3)))
+
+
+@njit(cache=True)
+def body_poses_into(parent, axis, hinge, gains, q, R, t, Rot):
+    """:func:`body_poses` with its joint rotation scratch Rot (3, 3) passed in (no heap
+    allocation: the compiled path's right-hand side calls it at every stage)."""
     for a in range(3):
         for b in range(3):
             R[0, a, b] = 1.0 if a == b else 0.0
         t[0, a] = 0.0
-    Rot = np.empty((3, 3))
     for j in range(parent.shape[0]):
         theta = 0.0
         for v in range(q.shape[0]):
