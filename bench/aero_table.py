@@ -85,13 +85,13 @@ def rhs_costs(ac, mesh, n_eval=5000, repeats=5):
     Qs = rng.uniform(ac.q_lower, ac.q_upper, (n_eval, n))
     fp = sim.fast
     L = fp.mass[4].shape[0]
-    ws = workspace(n, L, fp.mass[0].shape[0] + 1)
     yd = np.empty_like(y0)
     Yh = np.repeat(y0[None], n_eval, axis=0)
     Ym = Yh.copy()
     Ym[:, 13 : 13 + n] = Qs
     Ym[:, 13 + n : 13 + 2 * n] = rng.uniform(-3.0, 3.0, (n_eval, n))
     aero = fp.held_basis(y0[13 : 13 + n].copy())
+    ws = workspace(n, fp.mass[0].shape[0] + 1, aero[3].shape[0])
     qc0 = y0[13 : 13 + n].copy()
 
     def timed(f):
@@ -245,13 +245,13 @@ def main(argv=None):
     # breakdown of the step: one RHS evaluation held and moving (the moving one takes
     # the mass lumps' q-derivatives, analytic: one pose and the twists, at every stage)
     fp = sim.fast
-    ws2 = workspace(n, fp.mass[4].shape[0], fp.mass[0].shape[0] + 1)
     yd = np.empty_like(y0)
     Yh = np.repeat(y0[None], 5000, axis=0)
     Ym = Yh.copy()
     Ym[:, 13 : 13 + n] = Qs[:5000]
     Ym[:, 13 + n : 13 + 2 * n] = rng.uniform(-3.0, 3.0, (5000, n))
     aero = fp.held_basis(y0[13 : 13 + n].copy())
+    ws2 = workspace(n, fp.mass[0].shape[0] + 1, aero[3].shape[0])
     qc0 = y0[13 : 13 + n].copy()
     _rhs_loop(Yh[:2], qc0, fp.act, fp.thrust, fp.mass, aero, fp.env, fp.cache, ws2, yd)
     for label, YY in (("held", Yh), ("moving", Ym)):

@@ -49,7 +49,15 @@ def basis_loads(QF, QM, x, Jp, cA, Mp):
 
 @njit(cache=True)
 def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
-    """:func:`basis_loads` writing F_b, M_b (3,) in place (no allocation)."""
+    """:func:`basis_loads` writing F_b, M_b (3,) in place."""
+    basis_loads_ws(QF, QM, x, Jp, cA, Mp, F, M, np.empty((4, cA.shape[0])))
+
+
+@njit(cache=True)
+def basis_loads_ws(QF, QM, x, Jp, cA, Mp, F, M, f):
+    """:func:`basis_loads_into` with the panels' scratch f (4, P) passed in: no heap
+    allocation (the compiled path's right-hand side calls it at every stage). Reads
+    only the upper triangles (a <= b) of QF and QM."""
     K = x.shape[0]
     # half of the symmetric form, over the non-zero inputs only (a held shape has no
     # morph rates)
@@ -81,7 +89,7 @@ def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
         M0 += xa * s0
         M1 += xa * s1
         M2 += xa * s2
-    P0, P1, P2, P3, P4, P5 = _parasite(x, Mp, cA, Jp)
+    P0, P1, P2, P3, P4, P5 = _parasite(x, Mp, cA, Jp, f)
     F[0] = 2.0 * F0 + P0
     F[1] = 2.0 * F1 + P1
     F[2] = 2.0 * F2 + P2
@@ -91,17 +99,17 @@ def basis_loads_into(QF, QM, x, Jp, cA, Mp, F, M):
 
 
 @njit(cache=True)
-def _parasite(x, Mp, cA, Jp):
+def _parasite(x, Mp, cA, Jp, f):
     """Parasite drag 0.5 rho cd0 A |v| v and its moment about O at the panels Mp (3, P),
     v = -u_b + Mp x omega_b + Jp p (the Jp pass only for morph rates that are not 0).
 
     The panel velocities are formed in passes without reductions (they vectorise) and
     the drag is summed in one serial pass. No fastmath: a reassociated (vectorised)
     sum would depend on where the compiler inlines this, and the batched env's rows
-    must equal single steps bit for bit."""
+    must equal single steps bit for bit. f (4, P): scratch, rows the panel velocity,
+    then its drag scale cA |v|."""
     P = cA.shape[0]
     n = Jp.shape[1]
-    f = np.empty((4, P))  # rows: the panel velocity, then its drag scale cA |v|
     u0, u1, u2 = x[0], x[1], x[2]
     w0, w1, w2 = x[3], x[4], x[5]
     X, Y, Z = Mp[0], Mp[1], Mp[2]

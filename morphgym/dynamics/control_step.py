@@ -15,7 +15,7 @@ from numba import njit, prange
 
 from morphgym.aero.table import packed_size, table_basis_into, table_workspace
 from morphgym.dynamics.actuators import pdot_into
-from morphgym.dynamics.eom import eom_diag
+from morphgym.dynamics.eom import eom_diag_into
 from morphgym.dynamics.fast import FastPath, _checked_step, _mid_into, rhs_into, workspace
 from morphgym.dynamics.mass import mass_scratch_rows
 
@@ -83,11 +83,8 @@ def table_diag_into(y, qc, thr, act, thrust, mass, tab, rho, aero, env, cache, b
     ydot = ks[0]
     rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot)
     pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
-    d = eom_diag(mass[9], Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10], y[10:13],
-                 ydot[7:10], ydot[10:13])  # fmt: skip
-    for r in range(8):
-        for a in range(3):
-            out[r, a] = d[r, a]
+    eom_diag_into(mass[9], Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10], y[10:13],
+                  ydot[7:10], ydot[10:13], out)  # fmt: skip
     for a in range(3):
         out[8, a] = loads[0, a]
         out[9, a] = loads[1, a]
@@ -115,18 +112,19 @@ def table_steps_diag_own(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero
     n = qc.shape[0]
     L = mass[4].shape[0]
     ny = y.shape[0]
-    bufs = (workspace(n, L, mass[0].shape[0] + 1), np.empty((5, ny)), np.empty(ny),
+    bufs = (workspace(n, mass[0].shape[0] + 1, aero[3].shape[0]), np.empty((5, ny)), np.empty(ny),
             table_workspace(n, 3 * (6 + n) * (7 + n)), np.empty(n), last, np.empty(n))  # fmt: skip
     cache = (np.empty((L, 3)), np.empty((3, 3)))
     return table_steps_diag(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
                             cache, envl, bufs, diag_on, out)  # fmt: skip
 
 
-def step_buffers(n, L, ny, K, nb):
+def step_buffers(n, ny, K, nb, P):
     """Scratch of :func:`table_steps` (fast.workspace, RK4 stages, the new state, table
-    workspace, mid-step shape, last tabulated shape + valid flag, pdot); nb bodies."""
+    workspace, mid-step shape, last tabulated shape + valid flag, pdot); nb bodies, P
+    parasite-drag panels."""
     return (
-        workspace(n, L, nb), np.empty((5, ny)), np.empty(ny), table_workspace(n, packed_size(K)),
+        workspace(n, nb, P), np.empty((5, ny)), np.empty(ny), table_workspace(n, packed_size(K)),
         np.empty(n), np.zeros(n + 1), np.empty(n),
     )  # fmt: skip
 
@@ -175,7 +173,7 @@ class TableStepper:
             self.aero = fp._aero
             self.tab = _EMPTY_TAB
         ny = 14 + 2 * self.n
-        self.bufs = step_buffers(self.n, fp.mass[4].shape[0], ny, K, fp.mass[0].shape[0] + 1)
+        self.bufs = step_buffers(self.n, ny, K, fp.mass[0].shape[0] + 1, self.aero[3].shape[0])
 
     def step_diag(self, y, qc, thr, n_sub, out, diag_on=True):
         """:meth:`step` and, with ``diag_on``, the diagnostics at the state reached into
@@ -231,7 +229,7 @@ def batch_buffers(N, n, L, ny, K, P, nb):
         z((N, 3, K, K)), z((N, 3, K, K)), z((N, 3, n, P)), z((N, 3, P)),
         z((N, L, 3)), z((N, 3, 3)), z((N, n)), z((N, 5, 3)), z((N, 3, 3)), z((N, 3, 3)),
         z((N, 6 + n)), z((N, 4, 3)),
-        z((N, mass_scratch_rows(nb), 3)), z((N, L, 3)), z((N, n), dtype=np.uint8),
+        z((N, mass_scratch_rows(nb), 3)), z((N, 4, P)), z((N, n), dtype=np.uint8),
         z((N, 5, ny)), z((N, ny)), z((N, n, 4)), z((N, n), dtype=np.int64),
         z((N, packed_size(K)), dtype=np.float32), z((N, n)), z((N, n + 1)), z((N, n)),
     )  # fmt: skip

@@ -226,6 +226,14 @@ def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
 def eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot):
     """The paper's morphing moments and forces (docs/design.md section 6) after the solve:
     (8, 3) rows M1..M4, F1..F4 (N m, N), body axes."""
+    diag = np.empty((8, 3))
+    eom_diag_into(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot, diag)
+    return diag
+
+
+@njit(cache=True)
+def eom_diag_into(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot, diag):
+    """:func:`eom_diag` into diag (at least 8 rows, 3): no heap allocation."""
     d0, d1, d2 = d[0], d[1], d[2]
     w0, w1, w2 = w[0], w[1], w[2]
     c0, c1, c2, wwd0, wwd1, wwd2, wdd0, wdd1, wdd2, Jd0, Jd1, Jd2 = _kinematic_terms(
@@ -233,7 +241,6 @@ def eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot):
     )
     h0, h1, h2 = h[0], h[1], h[2]
     e0, e1, e2 = wdot[0], wdot[1], wdot[2]
-    diag = np.empty((8, 3))
     s0, s1, s2 = Vdot[0] + c0, Vdot[1] + c1, Vdot[2] + c2
     diag[0, 0], diag[0, 1], diag[0, 2] = -Jd0, -Jd1, -Jd2
     diag[1, 0] = -m * (d1 * s2 - d2 * s1)
@@ -250,7 +257,6 @@ def eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot):
     diag[6, 1] = -m * (e2 * d0 - e0 * d2)
     diag[6, 2] = -m * (e0 * d1 - e1 * d0)
     diag[7, 0], diag[7, 1], diag[7, 2] = -m * wwd0, -m * wwd1, -m * wwd2
-    return diag
 
 
 @njit(cache=True)

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from morphgym.aero.basis import basis_loads_into, direct_basis
+from morphgym.aero.basis import basis_loads_ws, direct_basis
 from morphgym.dynamics.actuators import hard_stops, pdot_into
 from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
 from morphgym.dynamics.mass import (
@@ -41,16 +41,18 @@ def _pdot(q, p, qc, omega, zeta, lower, upper, rate_limit):
 
 
 @njit(cache=True)
-def workspace(n, L, nb):
-    """Scratch arrays of :func:`rhs_into` for n morph variables, L mass lumps and nb
-    bodies: (pdot (n,), vec (5, 3) = d, dd, ddd, h_rel, hdot_rel, Jdot (3, 3), C_eb
-    (3, 3), x (6 + n,) aero inputs, loads (4, 3) = F_aero, M_aero, F_ext, tau_ext
-    (less gravity), Vl (:func:`~morphgym.dynamics.mass.mass_scratch_rows`, 3) the mass
-    model's scratch, Al (L, 3) lump accelerations, need (n,) uint8 the morph
-    variables that move)."""
+def workspace(n, nb, P):
+    """Scratch arrays of :func:`rhs_into` for n morph variables, nb bodies and P
+    parasite-drag panels: (pdot (n,), vec (5, 3) = d, dd, ddd, h_rel, hdot_rel, Jdot
+    (3, 3), C_eb (3, 3), x (6 + n,) aero inputs, loads (4, 3) = F_aero, M_aero, F_ext,
+    tau_ext (less gravity), Vl (:func:`~morphgym.dynamics.mass.mass_scratch_rows`, 3)
+    the mass model's scratch, Al (4, P) the panels' scratch of
+    :func:`~morphgym.aero.basis.basis_loads_ws`, need (n,) uint8 the morph variables
+    that move). The right-hand side allocates nothing: inside the batched env's
+    parallel loop every allocation goes through one shared allocator."""
     return (
         np.empty(n), np.empty((5, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(6 + n),
-        np.empty((4, 3)), np.empty((mass_scratch_rows(nb), 3)), np.empty((L, 3)),
+        np.empty((4, 3)), np.empty((mass_scratch_rows(nb), 3)), np.empty((4, P)),
         np.empty(n, dtype=np.uint8),
     )  # fmt: skip
 
@@ -115,7 +117,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
             x[3 + a] = w[a]
         for i in range(n):
             x[6 + i] = p[i]
-        basis_loads_into(QF, QM, x, Jp, cA, Mp, loads[0], loads[1])
+        basis_loads_ws(QF, QM, x, Jp, cA, Mp, loads[0], loads[1], Al)
     else:
         for a in range(3):
             loads[0, a] = 0.0
@@ -160,7 +162,7 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
     Returns (ydot, pdot, F_aero_b, M_aero_b, J, Jdot, d, dd, ddd, h_rel, diag (8, 3)
     = M1..M4, F1..F4, C_eb).
     """
-    ws = workspace(qc.shape[0], mass[4].shape[0], mass[0].shape[0] + 1)
+    ws = workspace(qc.shape[0], mass[0].shape[0] + 1, aero[3].shape[0])
     ydot = np.empty_like(y)
     J = rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot).copy()
     pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
@@ -234,11 +236,22 @@ def outside(y, envl, wind_e):
         return True
     if not aero_on:
         return False
-    C = np.empty((3, 3))
-    quat_dcm_into(y[3:7], C)
-    v0 = y[7] - (C[0, 0] * wind_e[0] + C[1, 0] * wind_e[1] + C[2, 0] * wind_e[2])
-    v1 = y[8] - (C[0, 1] * wind_e[0] + C[1, 1] * wind_e[1] + C[2, 1] * wind_e[2])
-    v2 = y[9] - (C[0, 2] * wind_e[0] + C[1, 2] * wind_e[1] + C[2, 2] * wind_e[2])
+    # C_eb of the normalised quaternion as quat_dcm_into forms it, in scalars (no
+    # allocation: this runs after every step)
+    qn = np.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5] + y[6] * y[6])
+    w, x, yy, z = y[3] / qn, y[4] / qn, y[5] / qn, y[6] / qn
+    c00 = 1 - 2 * (yy * yy + z * z)
+    c01 = 2 * (x * yy - w * z)
+    c02 = 2 * (x * z + w * yy)
+    c10 = 2 * (x * yy + w * z)
+    c11 = 1 - 2 * (x * x + z * z)
+    c12 = 2 * (yy * z - w * x)
+    c20 = 2 * (x * z - w * yy)
+    c21 = 2 * (yy * z + w * x)
+    c22 = 1 - 2 * (x * x + yy * yy)
+    v0 = y[7] - (c00 * wind_e[0] + c10 * wind_e[1] + c20 * wind_e[2])
+    v1 = y[8] - (c01 * wind_e[0] + c11 * wind_e[1] + c21 * wind_e[2])
+    v2 = y[9] - (c02 * wind_e[0] + c12 * wind_e[1] + c22 * wind_e[2])
     V = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     if V < v_min or V > v_max:
         return True
@@ -268,7 +281,7 @@ def rk4_run_record(y, qc, thr, h, n_sub, n_out, act, thrust, mass, aero, env, ca
     (y_last the last finite state); 2 y_last left the envelope at step j (1..n_sub)
     of interval ``done``.
     """
-    ws = workspace(qc.shape[0], mass[4].shape[0], mass[0].shape[0] + 1)
+    ws = workspace(qc.shape[0], mass[0].shape[0] + 1, aero[3].shape[0])
     ks = np.empty((5, y.shape[0]))
     Y = np.empty((n_out, y.shape[0]))
     y = y.copy()
@@ -444,7 +457,7 @@ def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env,
     Jp = np.empty(Jp3.shape[1:])
     Mp = np.empty(Mp3.shape[1:])
     aero = (QF, QM, Jp, cA, Mp, aero_on)
-    ws = workspace(n, mass[4].shape[0], mass[0].shape[0] + 1)
+    ws = workspace(n, mass[0].shape[0] + 1, cA.shape[0])
     ks = np.empty((5, y.shape[0]))
     y = y.copy()
     y_new = np.empty_like(y)
