@@ -10,8 +10,9 @@ motion, the RK4 stages, the hard stops and the envelope check are those of
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from numba import njit, prange
+from numba import get_thread_id, njit, prange
 
 from morphgym.aero.table import packed_size, table_basis_into, table_workspace
 from morphgym.dynamics.actuators import pdot_into
@@ -202,19 +203,16 @@ def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on,
     (N,)), in parallel over the rows; codes, done (N,) int64 receive each row's result,
     D (N, 10, 3) its diagnostics (diag_on).
 
-    B = :func:`batch_buffers` (every row has its own aero, mass cache and scratch,
-    so a row's arithmetic is exactly that of a single :class:`TableStepper`)."""
-    (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, Vl, Al, need, ks, yn, W, J0, acc,
-     qmid, last, pd) = B  # fmt: skip
+    B = :func:`batch_buffers`: the scratch (aero basis, mass cache, RK4 stages) of each
+    numba thread, which runs its rows one after another. A row's arithmetic is
+    exactly that of a single :class:`TableStepper`: no scratch carries anything from
+    one row to the next but the basis of the last shape, which is that shape's."""
     # a parallel loop cannot capture a nested tuple: the body moments travel apart
     m12 = mass[:12]
     bm0, bm1, bm2 = mass[12]
     for k in prange(Y.shape[0]):
         mass_k = m12 + ((bm0, bm1, bm2),)
-        aero = (QF[k], QM[k], Jp[k], cA, Mp[k], on)
-        cache = (X[k], Jo[k])
-        ws = (pd0[k], vec[k], Jdot[k], C[k], x[k], loads[k], Vl[k], Al[k], need[k])
-        bufs = (ws, ks[k], yn[k], (W[k], J0[k], acc[k]), qmid[k], last[k], pd[k])
+        aero, cache, bufs = thread_buffers(B, get_thread_id(), cA, on)
         c, d = table_steps_diag(Y[k], QC[k], THR[k], h, n_sub, act, thrust, mass_k, tab, rho,
                                 aero, env, cache, envl, bufs, diag_on, D[k])  # fmt: skip
         codes[k] = c
@@ -222,25 +220,41 @@ def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on,
 
 
 def batch_buffers(N, n, L, ny, K, P, nb):
-    """Per-row arrays of :func:`table_steps_batch` (see its unpacking for the order);
-    nb bodies."""
+    """The scratch of :func:`table_steps_batch` and the batched env's kernel for N numba
+    threads (:func:`thread_buffers` picks a thread's; nb bodies). Per thread, not per
+    row: the rows' arithmetic needs no memory of its own between steps, and 64 rows'
+    scratch (~30 KB each) would not stay in the cores' caches between vector steps."""
     z = np.zeros
     return (
         z((N, 3, K, K)), z((N, 3, K, K)), z((N, 3, n, P)), z((N, 3, P)),
         z((N, L, 3)), z((N, 3, 3)), z((N, n)), z((N, 5, 3)), z((N, 3, 3)), z((N, 3, 3)),
         z((N, 6 + n)), z((N, 4, 3)),
-        z((N, mass_scratch_rows(nb), 3)), z((N, 4, P)), z((N, n), dtype=np.uint8),
+        z((N, mass_scratch_rows(nb), 3)), z((N, 4, P)),
+        z((N, n), dtype=np.uint8),
         z((N, 5, ny)), z((N, ny)), z((N, n, 4)), z((N, n), dtype=np.int64),
         z((N, packed_size(K)), dtype=np.float32), z((N, n)), z((N, n + 1)), z((N, n)),
     )  # fmt: skip
 
 
+@njit(cache=True)
+def thread_buffers(B, t, cA, on):
+    """(aero, cache, bufs) of :func:`table_steps_diag` from row t of the
+    :func:`batch_buffers` B (thread t's scratch)."""
+    (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, Vl, Al, need, ks, yn, W, J0, acc,
+     qmid, last, pd) = B  # fmt: skip
+    aero = (QF[t], QM[t], Jp[t], cA, Mp[t], on)
+    cache = (X[t], Jo[t])
+    ws = (pd0[t], vec[t], Jdot[t], C[t], x[t], loads[t], Vl[t], Al[t], need[t])
+    bufs = (ws, ks[t], yn[t], (W[t], J0[t], acc[t]), qmid[t], last[t], pd[t])
+    return aero, cache, bufs
+
+
 class BatchTableStepper:
     """N aircraft of one Simulator's model stepped together (numba threads over rows).
 
-    Each row has its own buffers, so row k's trajectory is bit for bit that of a
-    single :class:`TableStepper` given the same inputs. Shared: the model, the
-    table, the wind (no per-row turbulence) and the envelope.
+    Row k's trajectory is bit for bit that of a single :class:`TableStepper` given
+    the same inputs (the scratch is per numba thread, see :func:`batch_buffers`).
+    Shared: the model, the table, the wind (no per-row turbulence) and the envelope.
     """
 
     def __init__(self, sim, n_envs, table=None, mesh="coarse"):
@@ -255,7 +269,8 @@ class BatchTableStepper:
         n = single.n
         K = 6 + n
         L, P, nb = fp.mass[4].shape[0], single.table.cA1.shape[0], fp.mass[0].shape[0] + 1
-        self.B = batch_buffers(self.N, n, L, 14 + 2 * n, K, P, nb)
+        # one scratch per numba thread (thread ids stay below NUMBA_NUM_THREADS)
+        self.B = batch_buffers(numba.config.NUMBA_NUM_THREADS, n, L, 14 + 2 * n, K, P, nb)
         self.codes = np.zeros(self.N, dtype=np.int64)
         self.done = np.zeros(self.N, dtype=np.int64)
         self.diag = np.zeros((self.N, 10, 3))

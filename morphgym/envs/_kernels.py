@@ -11,11 +11,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import get_thread_id, njit, prange
 
 from morphgym.dynamics.control_step import (
     table_steps_diag,
     table_steps_diag_own,
+    thread_buffers,
     unpack_step_model,
 )
 from morphgym.envs import tasks as _tasks
@@ -329,12 +330,10 @@ def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y,
                       KK, OI, OF):  # fmt: skip
     """:func:`fused_step` for the rows k of N aircraft with run[k], in parallel over
     the rows (numba threads); every per-row input and output is row k of an (N, ...)
-    array, BB = :func:`morphgym.dynamics.control_step.batch_buffers` (each row its
-    own scratch, so a row's arithmetic is exactly that of one env's step). OI (N, 4)
+    array, BB = :func:`morphgym.dynamics.control_step.batch_buffers` (each numba
+    thread's scratch: a row's arithmetic is exactly that of one env's step). OI (N, 4)
     int64 receives (status, physics code, steps done, termination code), OF (N, 4)
     (reward, t, psi_ref, r_ref); PREV[k] becomes the clipped action AC[k]."""
-    (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, Vl, Al, need, ks, yn, W, J0, acc,
-     qmid, last, pd) = BB  # fmt: skip
     n = QT.shape[1]
     # a parallel loop cannot capture a nested tuple: the body moments travel apart
     m12 = mass[:12]
@@ -348,10 +347,7 @@ def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y,
         if da_sq < 0.0:
             OI[k, 0] = -1
             continue
-        aero = (QF[k], QM[k], Jp[k], cA, Mp[k], on)
-        cache = (X[k], Jo[k])
-        ws = (pd0[k], vec[k], Jdot[k], C[k], x[k], loads[k], Vl[k], Al[k], need[k])
-        bufs = (ws, ks[k], yn[k], (W[k], J0[k], acc[k]), qmid[k], last[k], pd[k])
+        aero, cache, bufs = thread_buffers(BB, get_thread_id(), cA, on)
         code, done = table_steps_diag(Y[k], ck[:n], ck[n], h, n_sub, act, thrust, mass_k,
                                       tab, rho, aero, env, cache, envl, bufs, diag_on,
                                       D[k])  # fmt: skip
