@@ -336,28 +336,38 @@ _EMPTY_TAB = (
 def pack_step_model(stepper) -> tuple:
     """(F, Ix, U8, T32, meta, S): the compiled step's model of a :class:`TableStepper`
     (act, thrust, mass, tab, aero with its own basis scratch, envl, the last-shape
-    record) packed for :func:`unpack_step_model`. The wind is not in it: the callers
-    pass their own (so that a changed wind needs no repacking)."""
+    record, and the step's scratch: :func:`step_buffers` and the mass cache) packed
+    for :func:`unpack_step_model`. The wind is not in it: the callers pass their own
+    (so that a changed wind needs no repacking)."""
     fp = stepper.fp
     act, thrust, mass, env, envl = fp.act, fp.thrust, fp.mass, fp.env, fp.envl
     parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model, bm = mass
     nodes, noff, T, pairs, poff, umap, pptr, PT, ptoff, Mp0 = stepper.tab
     QF, QM, Jp, cA, Mp, on = stepper.aero
+    n = stepper.n
+    L, P, ny = X0.shape[0], cA.shape[0], 14 + 2 * n
     fparts = [*act, thrust[2], thrust[3], axis, hinge, gains, X0, m, J_ref, bm[0], bm[1],
               bm[2], nodes, PT, Mp0, QF, QM, Jp, cA, Mp, env[0],
-              np.zeros(stepper.n + 1)]  # fmt: skip
+              np.zeros(n + 1), np.zeros(_scratch_floats(n, L, bm[0].shape[0], P, ny))]  # fmt: skip
     F = np.concatenate([np.ascontiguousarray(a, dtype=np.float64).ravel() for a in fparts])
-    ints = (parent, body, noff, pairs, poff, umap, pptr, ptoff)
+    ints = (parent, body, noff, pairs, poff, umap, pptr, ptoff, np.zeros(n))
     Ix = np.concatenate([np.asarray(a, dtype=np.int64).ravel() for a in ints])
-    U8 = np.ascontiguousarray(coupled, dtype=np.uint8)
+    U8 = np.concatenate([np.ascontiguousarray(coupled, dtype=np.uint8).ravel(),
+                         np.zeros(n, dtype=np.uint8)])  # fmt: skip
     T32 = np.ascontiguousarray(T, dtype=np.float32)
-    n = stepper.n
-    meta = np.array([n, parent.shape[0], X0.shape[0], bm[0].shape[0], QF.shape[1],
-                     cA.shape[0], nodes.shape[0], pairs.shape[0], umap.shape[0],
-                     PT.shape[0], int(model), int(bool(on))], dtype=np.int64)  # fmt: skip
+    meta = np.array([n, parent.shape[0], L, bm[0].shape[0], QF.shape[1], P, nodes.shape[0],
+                     pairs.shape[0], umap.shape[0], PT.shape[0], int(model), int(bool(on)),
+                     *np.shape(coupled)], dtype=np.int64)  # fmt: skip
     S = np.array([thrust[0], thrust[1], delta, m_tot, float(env[2]), float(env[3]),
                   *[float(v) for v in envl], stepper.rho])  # fmt: skip
     return F, Ix, U8, T32, meta, S
+
+
+def _scratch_floats(n, L, nb, P, ny):
+    """Float64 scratch of the packed step: fast.workspace, RK4 stages, the new state,
+    stencil weights, mid-step shape, pdot, and the mass cache (X, Jo)."""
+    ws = n + 15 + 9 + 9 + (6 + n) + 12 + 3 * mass_scratch_rows(nb) + 4 * P
+    return ws + 5 * ny + ny + 4 * n + n + n + 3 * L + 9
 
 
 @njit(cache=True)
@@ -368,10 +378,11 @@ def _cut(F, o, k):
 @njit(cache=True)
 def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
     """The tuples of :func:`pack_step_model` rebuilt as views: (act, thrust, mass, tab,
-    aero, env, envl, last, rho), env with the given wind_e."""
-    n, nj, L, nb, K, P, nn, npair, numap, nPT, model, on = (
+    aero, env, envl, cache, bufs, rho), env with the given wind_e; cache and bufs the
+    scratch of :func:`table_steps_diag` (one stencil accumulator allocated here)."""
+    n, nj, L, nb, K, P, nn, npair, numap, nPT, model, on, cr, cc = (
         meta[0], meta[1], meta[2], meta[3], meta[4], meta[5], meta[6], meta[7], meta[8],
-        meta[9], meta[10], meta[11],
+        meta[9], meta[10], meta[11], meta[12], meta[13],
     )  # fmt: skip
     o = 0
     a0, o = _cut(F, o, n)
@@ -412,6 +423,34 @@ def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
     Mp = x.reshape((3, P))
     g_e, o = _cut(F, o, 3)
     last, o = _cut(F, o, n + 1)
+    # the step's scratch (_scratch_floats), views into F
+    ny = 14 + 2 * n
+    pdot, o = _cut(F, o, n)
+    x, o = _cut(F, o, 15)
+    vec = x.reshape((5, 3))
+    x, o = _cut(F, o, 9)
+    Jdot = x.reshape((3, 3))
+    x, o = _cut(F, o, 9)
+    C = x.reshape((3, 3))
+    xin, o = _cut(F, o, 6 + n)
+    x, o = _cut(F, o, 12)
+    loads = x.reshape((4, 3))
+    nm = mass_scratch_rows(nb)
+    x, o = _cut(F, o, 3 * nm)
+    Vl = x.reshape((nm, 3))
+    x, o = _cut(F, o, 4 * P)
+    Al = x.reshape((4, P))
+    x, o = _cut(F, o, 5 * ny)
+    ks = x.reshape((5, ny))
+    y_new, o = _cut(F, o, ny)
+    x, o = _cut(F, o, 4 * n)
+    W = x.reshape((n, 4))
+    qmid, o = _cut(F, o, n)
+    pd, o = _cut(F, o, n)
+    x, o = _cut(F, o, 3 * L)
+    Xc = x.reshape((L, 3))
+    x, o = _cut(F, o, 9)
+    Jo = x.reshape((3, 3))
     i = 0
     parent, i = _cut(Ix, i, nj)
     body, i = _cut(Ix, i, L)
@@ -422,12 +461,19 @@ def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
     umap, i = _cut(Ix, i, numap)
     pptr, i = _cut(Ix, i, n + 1)
     ptoff, i = _cut(Ix, i, n)
+    J0, i = _cut(Ix, i, n)
+    coupled = U8[: cr * cc].reshape((cr, cc))
+    need = U8[cr * cc : cr * cc + n]
+    ws = (pdot, vec, Jdot, C, xin, loads, Vl, Al, need)
+    tws = (W, J0, np.empty(3 * K * (K + 1), dtype=np.float32))
+    bufs = (ws, ks, y_new, tws, qmid, last, pd)
+    cache = (Xc, Jo)
     act = (a0, a1, a2, a3, a4)
     thrust = (S[0], S[1], dir_b, point_b)
-    mass = (parent, axis, hinge, gains, X0, body, m, U8, S[2], S[3], J_ref, model,
+    mass = (parent, axis, hinge, gains, X0, body, m, coupled, S[2], S[3], J_ref, model,
             (bm0, bm1, bm2))  # fmt: skip
     tab = (nodes, noff, T32, pairs, poff, umap, pptr, PT, ptoff, Mp0)
     aero = (QF, QM, Jp, cA, Mp, on != 0)
     env = (g_e, wind_e, S[4] != 0.0, S[5] != 0.0)
     envl = (S[6], S[7], S[8], S[9], S[10], S[11] != 0.0)
-    return act, thrust, mass, tab, aero, env, envl, last, S[12]
+    return act, thrust, mass, tab, aero, env, envl, cache, bufs, S[12]

@@ -15,7 +15,6 @@ from numba import get_thread_id, njit, prange
 
 from morphgym.dynamics.control_step import (
     table_steps_diag,
-    table_steps_diag_own,
     thread_buffers,
     unpack_step_model,
 )
@@ -279,12 +278,12 @@ def _post_row(
 
 @njit(cache=True)
 def fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y, t_prev,
-               t0, prf, dt, h, n_sub, act, thrust, mass, tab, rho, aero, env, envl, last,
-               diag_on, diag, par, wind_e, q_mid, q_half, lever, obs, aux, terms, rec,
+               t0, prf, dt, h, n_sub, act, thrust, mass, tab, rho, aero, env, envl, cache,
+               bufs, diag_on, diag, par, wind_e, q_mid, q_half, lever, obs, aux, terms, rec,
                k):  # fmt: skip
     """The env's whole control step in one compiled call (constant wind):
     :func:`command_into`, the physics of
-    :func:`morphgym.dynamics.control_step.table_steps_diag_own` on y in place, the
+    :func:`morphgym.dynamics.control_step.table_steps_diag` on y in place, the
     history row k, the reference heading at the step's end (prf: the profile's
     params, t0 the episode's start) and :func:`post_step_into`, with the arithmetic
     of the separate calls.
@@ -297,8 +296,8 @@ def fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd,
     da_sq = command_into(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd)
     if da_sq < 0.0:
         return -1, 0, 0, 0, 0.0, t_prev, 0.0, 0.0
-    code, done = table_steps_diag_own(y, cmd[:n], cmd[n], h, n_sub, act, thrust, mass, tab,
-                                      rho, aero, env, envl, last, diag_on, diag)  # fmt: skip
+    code, done = table_steps_diag(y, cmd[:n], cmd[n], h, n_sub, act, thrust, mass, tab, rho,
+                                  aero, env, cache, envl, bufs, diag_on, diag)  # fmt: skip
     Y, QC, THR, W, T = rec
     pcode, r, t, psi_ref, r_ref = _post_row(
         y, code, done, da_sq, t_prev, t0, prf, dt, h, n_sub, cmd, a_c, par, wind_e, q_mid,
@@ -314,13 +313,13 @@ def fused_step_packed(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_
     """:func:`fused_step` with the model packed by
     :func:`morphgym.dynamics.control_step.pack_step_model` (five arrays to unbox per
     call instead of ~37): the same arithmetic on the same numbers."""
-    act, thrust, mass, tab, aero, env, envl, last, rho = unpack_step_model(
+    act, thrust, mass, tab, aero, env, envl, cache, bufs, rho = unpack_step_model(
         F, Ix, U8, T32, meta, S, wind_e
     )
     return fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y,
                       t_prev, t0, prf, dt, h, n_sub, act, thrust, mass, tab, rho, aero, env,
-                      envl, last, diag_on, diag, par, wind_e, q_mid, q_half, lever, obs, aux,
-                      terms, rec, k)  # fmt: skip
+                      envl, cache, bufs, diag_on, diag, par, wind_e, q_mid, q_half, lever,
+                      obs, aux, terms, rec, k)  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
