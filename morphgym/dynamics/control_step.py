@@ -83,7 +83,7 @@ def table_diag_into(y, qc, thr, act, thrust, mass, tab, rho, aero, env, cache, b
             last[n] = 1.0
     ydot = ks[0]
     rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot)
-    pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
+    pdot, vec, Jdot, C, x, loads, mscr, pscr, need = ws
     eom_diag_into(mass[9], Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10], y[10:13],
                   ydot[7:10], ydot[10:13], out)  # fmt: skip
     for a in range(3):
@@ -240,11 +240,11 @@ def batch_buffers(N, n, L, ny, K, P, nb):
 def thread_buffers(B, t, cA, on):
     """(aero, cache, bufs) of :func:`table_steps_diag` from row t of the
     :func:`batch_buffers` B (thread t's scratch)."""
-    (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, Vl, Al, need, ks, yn, W, J0, acc,
+    (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, mscr, pscr, need, ks, yn, W, J0, acc,
      qmid, last, pd) = B  # fmt: skip
     aero = (QF[t], QM[t], Jp[t], cA, Mp[t], on)
     cache = (X[t], Jo[t])
-    ws = (pd0[t], vec[t], Jdot[t], C[t], x[t], loads[t], Vl[t], Al[t], need[t])
+    ws = (pd0[t], vec[t], Jdot[t], C[t], x[t], loads[t], mscr[t], pscr[t], need[t])
     bufs = (ws, ks[t], yn[t], (W[t], J0[t], acc[t]), qmid[t], last[t], pd[t])
     return aero, cache, bufs
 
@@ -437,9 +437,9 @@ def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
     loads = x.reshape((4, 3))
     nm = mass_scratch_rows(nb)
     x, o = _cut(F, o, 3 * nm)
-    Vl = x.reshape((nm, 3))
+    mscr = x.reshape((nm, 3))
     x, o = _cut(F, o, 4 * P)
-    Al = x.reshape((4, P))
+    pscr = x.reshape((4, P))
     x, o = _cut(F, o, 5 * ny)
     ks = x.reshape((5, ny))
     y_new, o = _cut(F, o, ny)
@@ -464,7 +464,7 @@ def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
     J0, i = _cut(Ix, i, n)
     coupled = U8[: cr * cc].reshape((cr, cc))
     need = U8[cr * cc : cr * cc + n]
-    ws = (pdot, vec, Jdot, C, xin, loads, Vl, Al, need)
+    ws = (pdot, vec, Jdot, C, xin, loads, mscr, pscr, need)
     tws = (W, J0, np.empty(3 * K * (K + 1), dtype=np.float32))
     bufs = (ws, ks, y_new, tws, qmid, last, pd)
     cache = (Xc, Jo)

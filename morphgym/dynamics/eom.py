@@ -114,19 +114,30 @@ def _cross(a, b):
 
 
 @njit(cache=True)
+def dcm_entries(w, x, y, z):
+    """The nine entries of C_eb (row-major) of quaternion (w, x, y, z) as given (not
+    normalised here), as scalars: no allocation."""
+    return (
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def quat_unit(qt):
+    """The scalars of quaternion qt (4,) normalised."""
+    n = np.sqrt(qt[0] * qt[0] + qt[1] * qt[1] + qt[2] * qt[2] + qt[3] * qt[3])
+    return qt[0] / n, qt[1] / n, qt[2] / n, qt[3] / n
+
+
+@njit(cache=True)
 def quat_dcm_into(qt, C):
     """Fills C (3, 3) = C_eb of qt normalised; returns the unit quaternion's scalars."""
-    n = np.sqrt(qt[0] * qt[0] + qt[1] * qt[1] + qt[2] * qt[2] + qt[3] * qt[3])
-    w, x, y, z = qt[0] / n, qt[1] / n, qt[2] / n, qt[3] / n
-    C[0, 0] = 1 - 2 * (y * y + z * z)
-    C[0, 1] = 2 * (x * y - w * z)
-    C[0, 2] = 2 * (x * z + w * y)
-    C[1, 0] = 2 * (x * y + w * z)
-    C[1, 1] = 1 - 2 * (x * x + z * z)
-    C[1, 2] = 2 * (y * z - w * x)
-    C[2, 0] = 2 * (x * z - w * y)
-    C[2, 1] = 2 * (y * z + w * x)
-    C[2, 2] = 1 - 2 * (x * x + y * y)
+    w, x, y, z = quat_unit(qt)
+    c = dcm_entries(w, x, y, z)
+    for k in range(9):
+        C[k // 3, k % 3] = c[k]
     return w, x, y, z
 
 

@@ -25,7 +25,14 @@ from numba import njit
 
 from morphgym.aero.basis import basis_loads_ws, direct_basis
 from morphgym.dynamics.actuators import hard_stops, pdot_into
-from morphgym.dynamics.eom import diagnostics_dict, eom_diag, eom_solve, quat_dcm_into
+from morphgym.dynamics.eom import (
+    dcm_entries,
+    diagnostics_dict,
+    eom_diag,
+    eom_solve,
+    quat_dcm_into,
+    quat_unit,
+)
 from morphgym.dynamics.mass import (
     body_mass_rates_moments_into,
     body_moments,
@@ -45,8 +52,8 @@ def workspace(n, nb, P):
     """Scratch arrays of :func:`rhs_into` for n morph variables, nb bodies and P
     parasite-drag panels: (pdot (n,), vec (5, 3) = d, dd, ddd, h_rel, hdot_rel, Jdot
     (3, 3), C_eb (3, 3), x (6 + n,) aero inputs, loads (4, 3) = F_aero, M_aero, F_ext,
-    tau_ext (less gravity), Vl (:func:`~morphgym.dynamics.mass.mass_scratch_rows`, 3)
-    the mass model's scratch, Al (4, P) the panels' scratch of
+    tau_ext (less gravity), mscr (:func:`~morphgym.dynamics.mass.mass_scratch_rows`, 3)
+    the mass model's scratch, pscr (4, P) the panels' scratch of
     :func:`~morphgym.aero.basis.basis_loads_ws`, need (n,) uint8 the morph variables
     that move). The right-hand side allocates nothing: inside the batched env's
     parallel loop every allocation goes through one shared allocator."""
@@ -80,7 +87,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
     QF, QM, Jp, cA, Mp, aero_on = aero
     g_e, wind_e, gravity_on, thrust_on = env
     X, Jo = cache
-    pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
+    pdot, vec, Jdot, C, x, loads, mscr, pscr, need = ws
     q = y[13 : 13 + n]
     p = y[13 + n : 13 + 2 * n]
     T = y[13 + 2 * n]
@@ -98,7 +105,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
         # tables would cost ten times as much and a moving shape needs them anew at
         # every stage
         body_mass_rates_moments_into(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot,
-                                     Vl)  # fmt: skip
+                                     mscr)  # fmt: skip
         if model == 1:  # inertia_only: Jdot only (CM held at O, no h_rel terms)
             vec[:, :] = 0.0
         J = Jo
@@ -117,7 +124,7 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
             x[3 + a] = w[a]
         for i in range(n):
             x[6 + i] = p[i]
-        basis_loads_ws(QF, QM, x, Jp, cA, Mp, loads[0], loads[1], Al)
+        basis_loads_ws(QF, QM, x, Jp, cA, Mp, loads[0], loads[1], pscr)
     else:
         for a in range(3):
             loads[0, a] = 0.0
@@ -165,7 +172,7 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
     ws = workspace(qc.shape[0], mass[0].shape[0] + 1, aero[3].shape[0])
     ydot = np.empty_like(y)
     J = rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot).copy()
-    pdot, vec, Jdot, C, x, loads, Vl, Al, need = ws
+    pdot, vec, Jdot, C, x, loads, mscr, pscr, need = ws
     diag = eom_diag(
         mass[9], Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10], y[10:13], ydot[7:10],
         ydot[10:13],
@@ -236,19 +243,10 @@ def outside(y, envl, wind_e):
         return True
     if not aero_on:
         return False
-    # C_eb of the normalised quaternion as quat_dcm_into forms it, in scalars (no
-    # allocation: this runs after every step)
-    qn = np.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5] + y[6] * y[6])
-    w, x, yy, z = y[3] / qn, y[4] / qn, y[5] / qn, y[6] / qn
-    c00 = 1 - 2 * (yy * yy + z * z)
-    c01 = 2 * (x * yy - w * z)
-    c02 = 2 * (x * z + w * yy)
-    c10 = 2 * (x * yy + w * z)
-    c11 = 1 - 2 * (x * x + z * z)
-    c12 = 2 * (yy * z - w * x)
-    c20 = 2 * (x * z - w * yy)
-    c21 = 2 * (yy * z + w * x)
-    c22 = 1 - 2 * (x * x + yy * yy)
+    # C_eb of the normalised quaternion in scalars (no allocation: this runs after every
+    # step)
+    w, x, yy, z = quat_unit(y[3:7])
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = dcm_entries(w, x, yy, z)
     v0 = y[7] - (c00 * wind_e[0] + c10 * wind_e[1] + c20 * wind_e[2])
     v1 = y[8] - (c01 * wind_e[0] + c11 * wind_e[1] + c21 * wind_e[2])
     v2 = y[9] - (c02 * wind_e[0] + c12 * wind_e[1] + c22 * wind_e[2])

@@ -18,6 +18,7 @@ from morphgym.dynamics.control_step import (
     thread_buffers,
     unpack_step_model,
 )
+from morphgym.dynamics.eom import dcm_entries
 from morphgym.envs import tasks as _tasks
 
 # observation scales (divisors); see the env docstring's observation table
@@ -42,16 +43,7 @@ AUX = ("airspeed", "alpha", "beta", "roll", "pitch", "heading", "heading_error",
 def observe_into(y, n, V_ref, h_ref, psi_ref, r_ref, wind_e, q_mid, q_half, lever, tmax,
                  prev_a, obs, aux):  # fmt: skip
     """Fill obs (15 + 2n + 1 + n_act,) float32 and aux (11,) float64 from state y."""
-    w, x, yy, z = y[3], y[4], y[5], y[6]
-    c00 = 1 - 2 * (yy * yy + z * z)
-    c01 = 2 * (x * yy - w * z)
-    c02 = 2 * (x * z + w * yy)
-    c10 = 2 * (x * yy + w * z)
-    c11 = 1 - 2 * (x * x + z * z)
-    c12 = 2 * (yy * z - w * x)
-    c20 = 2 * (x * z - w * yy)
-    c21 = 2 * (yy * z + w * x)
-    c22 = 1 - 2 * (x * x + yy * yy)
+    c00, c01, c02, c10, c11, c12, c20, c21, c22 = dcm_entries(y[3], y[4], y[5], y[6])
     u, v, ww = y[7], y[8], y[9]
     # air-relative velocity in body axes: V_b - C_eb^T wind_e
     ua = u - (c00 * wind_e[0] + c10 * wind_e[1] + c20 * wind_e[2])
