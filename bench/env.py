@@ -2,7 +2,9 @@
 
     python bench/env.py [--steps N] [--json FILE] [--cold WORKERS] [--memory STEPS]
 
-Default settings, one process. Reports steps/s and the share of the step spent in
+Default settings, one process. The headline ``steps_per_s`` comes from a loop with
+nothing timed inside it (5000 steps by default); a second run reports steps/s and the
+share of the step spent in
 the physics call (with the default tabulated aero, the env's one compiled call per
 step: commands, actuators, RK4, diagnostics, observation, reward terms and
 termination checks; with ``aero="exact"``, ``Simulator.step``, whose lattice work,
@@ -58,7 +60,37 @@ class _Timer:
         setattr(self.obj, self.name, self.fn)
 
 
+def run_env_plain(steps: int, seed: int, **kw) -> dict:
+    """steps/s of one env through gym.make, with nothing timed inside the loop (the
+    headline figure: the split of :func:`run_env` wraps two methods in timers, whose
+    own cost is then part of its figure)."""
+    env = gym.make("MorphingGullWing-v0", **kw)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        _, _, te, tr, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        if te or tr:
+            env.reset()
+    env.reset(seed=seed)
+    resets = 0
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    for _ in range(steps):
+        a = rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
+        _, _, te, tr, _ = env.step(a)
+        if te or tr:
+            resets += 1
+            env.reset()
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    env.close()
+    return {"steps": steps, "episodes_reset": resets, "steps_per_s": steps / wall,
+            "steps_per_cpu_s": steps / cpu}  # fmt: skip
+
+
 def run_env(steps: int, seed: int, **kw) -> dict:
+    """One env with its physics call, lattice work and diagnostics timed apart: the
+    split of a step (the timers' own cost is in these figures)."""
     env = gym.make("MorphingGullWing-v0", **kw)
     u = env.unwrapped
     env.reset(seed=seed)
@@ -452,7 +484,9 @@ def memory_child(steps: int, seed: int, every: int = 100_000) -> dict:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--steps", type=int, default=1000)
+    # 5000 steps of one env (~1 s) and 312 vector steps of 64 (20k env steps): shorter
+    # runs sit in one second of a shared machine's load and in the first episodes
+    ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--cold", type=int, default=0, metavar="WORKERS",
@@ -470,17 +504,22 @@ def main(argv=None):
     if args.memory_child:
         print(json.dumps(memory_child(args.memory_child, args.seed)))
         return None
-    res = {"default": run_env(args.steps, args.seed)}
+    # the headline figures first, from loops with nothing timed inside them
+    res = {"default_plain": run_env_plain(args.steps, args.seed)}
+    res["no_diagnostics_plain"] = run_env_plain(args.steps, args.seed, step_diagnostics=False)
+    res["default"] = run_env(args.steps, args.seed)
     res["no_diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=False)
     res["kernel_split"] = kernel_split(args.seed)
     res["python_overhead"] = env_python_overhead(1000, args.seed)
     res["env_python_us_per_step"] = res["python_overhead"]["env_python_us"]
     res["pendulum_steps_per_s"], res["pendulum_steps_per_cpu_s"] = run_pendulum(20000, args.seed)
-    res["steps_per_s"] = res["default"]["steps_per_s"]
+    res["steps_per_s"] = res["default_plain"]["steps_per_s"]
+    res["steps_per_cpu_s"] = res["default_plain"]["steps_per_cpu_s"]
+    res["no_diagnostics_steps_per_s"] = res["no_diagnostics_plain"]["steps_per_s"]
     res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
     # before the batched run: after numba's parallel loops its idle worker threads
     # compete with the exact path's LAPACK calls (measured: 13 against 106-200 steps/s)
-    res["exact_aero"] = run_exact_aero(max(20, args.steps // 10), args.seed)
+    res["exact_aero"] = run_exact_aero(max(20, args.steps // 50), args.seed)
     res["exact_steps_per_s"] = res["exact_aero"]["steps_per_s"]
     # N x steps / 16 env steps: a few seconds, episodes ending and restarting throughout
     res["batched_64"] = run_batched(64, max(1, args.steps // 16), args.seed)
@@ -493,9 +532,14 @@ def main(argv=None):
         f"per CPU s, {res['exact_aero']['basis_builds_per_step']:.2f} bases/step)"
     )
     for k in ("default", "no_diagnostics"):
+        r = res[f"{k}_plain"]
+        print(f"{k:15s} {r['steps_per_s']:6.0f} steps/s ({r['steps_per_cpu_s']:.0f} per CPU s), "
+              f"{r['steps']} steps with nothing timed inside the loop")  # fmt: skip
+    for k in ("default", "no_diagnostics"):
         r = res[k]
         print(
-            f"{k:15s} {r['steps_per_s']:6.0f} steps/s ({r['steps_per_cpu_s']:.0f} per CPU s) "
+            f"{k + ' split':15s} {r['steps_per_s']:6.0f} steps/s "
+            f"({r['steps_per_cpu_s']:.0f} per CPU s) "
             f"{r['us_per_step']:6.0f} us/step: physics call {r['physics_call_us']:.0f} us "
             f"({100 * r['share_physics_call']:.0f}%, aero {r['fast_aero']}, lattice "
             f"{100 * r['share_lattice']:.1f}%), Python outside {r['python_outside_us']:.0f} us "
