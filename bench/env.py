@@ -60,10 +60,9 @@ class _Timer:
         setattr(self.obj, self.name, self.fn)
 
 
-def run_env_plain(steps: int, seed: int, **kw) -> dict:
-    """steps/s of one env through gym.make, with nothing timed inside the loop (the
-    headline figure: the split of :func:`run_env` wraps two methods in timers, whose
-    own cost is then part of its figure)."""
+def _warm_env(seed: int, **kw):
+    """gym.make's env after 20 random-action steps (kernels loaded, trim cached), reset
+    with seed; returns (env, rng)."""
     env = gym.make("MorphingGullWing-v0", **kw)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
@@ -72,6 +71,12 @@ def run_env_plain(steps: int, seed: int, **kw) -> dict:
         if te or tr:
             env.reset()
     env.reset(seed=seed)
+    return env, rng
+
+
+def _random_steps(env, rng, steps: int) -> tuple[float, float, int]:
+    """steps random-action steps, resetting where an episode ends: (wall s, CPU s,
+    resets)."""
     resets = 0
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -81,8 +86,15 @@ def run_env_plain(steps: int, seed: int, **kw) -> dict:
         if te or tr:
             resets += 1
             env.reset()
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
+    return time.perf_counter() - t0, time.process_time() - c0, resets
+
+
+def run_env_plain(steps: int, seed: int, **kw) -> dict:
+    """steps/s of one env through gym.make, with nothing timed inside the loop (the
+    headline figure: the split of :func:`run_env` wraps two methods in timers, whose
+    own cost is then part of its figure)."""
+    env, rng = _warm_env(seed, **kw)
+    wall, cpu, resets = _random_steps(env, rng, steps)
     env.close()
     return {"steps": steps, "episodes_reset": resets, "steps_per_s": steps / wall,
             "steps_per_cpu_s": steps / cpu}  # fmt: skip
@@ -91,16 +103,8 @@ def run_env_plain(steps: int, seed: int, **kw) -> dict:
 def run_env(steps: int, seed: int, **kw) -> dict:
     """One env with its physics call, lattice work and diagnostics timed apart: the
     split of a step (the timers' own cost is in these figures)."""
-    env = gym.make("MorphingGullWing-v0", **kw)
+    env, rng = _warm_env(seed, **kw)
     u = env.unwrapped
-    env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    # warm: kernels loaded, trim cached
-    for _ in range(20):
-        _, _, te, tr, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
-        if te or tr:
-            env.reset()
-    env.reset(seed=seed)
     sim = u.sim
     t_build = _Timer(sim.fast, "_build")
     t_exact = _Timer(sim.eom, "_aero")
@@ -109,17 +113,7 @@ def run_env(steps: int, seed: int, **kw) -> dict:
     t_adv = _Timer(u, "_fused_call" if u._fuse else "_advance")
     t_diag = _Timer(u, "_diagnostics")  # diagnostics outside it (not the compiled path)
     builds0 = sim.fast.n_basis_builds
-    resets = 0
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    for _ in range(steps):
-        a = rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
-        _, _, te, tr, _ = env.step(a)
-        if te or tr:
-            resets += 1
-            env.reset()
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
+    wall, cpu, resets = _random_steps(env, rng, steps)
     # resets are outside the per-step split: time them separately
     t_reset_total = 0.0
     for _ in range(5):
@@ -415,14 +409,7 @@ def run_exact_aero(steps: int, seed: int) -> dict:
     sim = env.unwrapped.sim
     rng = np.random.default_rng(seed)
     b0 = sim.fast.n_basis_builds
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    for _ in range(steps):
-        _, _, te, tr, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
-        if te or tr:
-            env.reset()
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
+    wall, cpu, _ = _random_steps(env, rng, steps)
     out = {"steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu,
            "basis_builds_per_step": (sim.fast.n_basis_builds - b0) / steps}  # fmt: skip
     env.close()
