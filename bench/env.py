@@ -1,23 +1,25 @@
 """Time MorphingGullWing-v0's step with a fresh random action every step (wings always moving).
 
-    python bench/env.py [--steps N] [--json FILE] [--cold WORKERS] [--memory STEPS]
+    python bench/env.py [--steps N] [--rounds R] [--json FILE] [--cold WORKERS]
+                        [--memory STEPS]
 
-Default settings, one process. The headline ``steps_per_s`` comes from a loop with
-nothing timed inside it (5000 steps by default); a second run reports steps/s and the
-share of the step spent in
-the physics call (with the default tabulated aero, the env's one compiled call per
-step: commands, actuators, RK4, diagnostics, observation, reward terms and
-termination checks; with ``aero="exact"``, ``Simulator.step``, whose lattice work,
-basis builds and exact solves are reported wherever they happen) and in the Python
-outside it (the env's and gymnasium's wrappers', and this loop's action draws),
-with gymnasium's Pendulum-v1 timed in the same run as a yardstick. The same is
-repeated with ``step_diagnostics=False``. The env's own Python is then measured
-exactly with the compiled call stubbed out (``env_python_us_per_step``), and the
-compiled call is split inside numba (table evaluations, right-hand sides, the cost
-of calling it). Then the batched env (``gym.make_vec(...,
-vectorization_mode="vector_entry_point")``, N = 64: ``batched_steps_per_s``) and the
-single env with exact lattice bases instead of the table (``exact_steps_per_s``),
-each with CPU time beside wall time.
+Default settings, one process. The headline figures come from loops with nothing timed
+inside them, run in R rounds taken in turn (5 by default, N / R steps each): one env
+(``steps_per_s``), the same with ``step_diagnostics=False``, the batched env
+(``gym.make_vec(..., vectorization_mode="vector_entry_point")``, N = 64:
+``batched_steps_per_s``) and gymnasium's Pendulum-v1 as a yardstick. Each figure is its
+median round, with the slowest and fastest round and all steps over all the time
+beside it. The single env with exact lattice bases instead of the table
+(``exact_steps_per_s``) is timed first. A second run of one env then reports the
+share of the step spent in the physics call (with the default tabulated aero, the
+env's one compiled call per step: commands, actuators, RK4, diagnostics, observation,
+reward terms and termination checks; with ``aero="exact"``, ``Simulator.step``, whose
+lattice work, basis builds and exact solves are reported wherever they happen) and in
+the Python outside it (the env's and gymnasium's wrappers', and this loop's action
+draws); the env's own Python is measured with the compiled call stubbed out
+(``env_python_us_per_step``), and the compiled call is split inside numba (table
+evaluations, right-hand sides, the cost of calling it). CPU time is reported beside
+wall time throughout.
 """
 
 from __future__ import annotations
@@ -89,15 +91,71 @@ def _random_steps(env, rng, steps: int) -> tuple[float, float, int]:
     return time.perf_counter() - t0, time.process_time() - c0, resets
 
 
-def run_env_plain(steps: int, seed: int, **kw) -> dict:
-    """steps/s of one env through gym.make, with nothing timed inside the loop (the
-    headline figure: the split of :func:`run_env` wraps two methods in timers, whose
-    own cost is then part of its figure)."""
-    env, rng = _warm_env(seed, **kw)
-    wall, cpu, resets = _random_steps(env, rng, steps)
-    env.close()
-    return {"steps": steps, "episodes_reset": resets, "steps_per_s": steps / wall,
-            "steps_per_cpu_s": steps / cpu}  # fmt: skip
+def _summary(rounds: list[tuple[int, float, float]]) -> dict:
+    """(steps, wall s, CPU s) per round: the median round's steps/s (the headline), the
+    slowest and fastest round, and all steps over all the time."""
+    rates = sorted(n / w for n, w, _ in rounds)
+    n = sum(r[0] for r in rounds)
+    return {
+        "steps_per_s": float(np.median(rates)),
+        "min_steps_per_s": rates[0],
+        "max_steps_per_s": rates[-1],
+        "overall_steps_per_s": n / sum(r[1] for r in rounds),
+        "steps_per_cpu_s": float(np.median([n_ / c for n_, _, c in rounds])),
+        "rounds_steps_per_s": [n_ / w for n_, w, _ in rounds],
+        "steps": n,
+    }
+
+
+def interleaved(steps: int, seed: int, rounds: int) -> dict:
+    """The headline figures: one env (default, and ``step_diagnostics=False``), the
+    batched env (N = 64) and Pendulum-v1, each run in ``rounds`` rounds taken in turn,
+    with nothing timed inside a round's loop. Each figure is its median round: on a
+    shared machine the speed drifts by up to 2x from one second to the next, and
+    rounds in turn put every figure through the same drift. Envs persist across
+    rounds (episodes continue and restart as they end)."""
+    per = max(1, steps // rounds)
+    env, rng = _warm_env(seed)
+    env_nd, rng_nd = _warm_env(seed, step_diagnostics=False)
+    venv = gym.make_vec("MorphingGullWing-v0", num_envs=64,
+                        vectorization_mode="vector_entry_point")  # fmt: skip
+    venv.reset(seed=seed)
+    vrng = np.random.default_rng(seed)
+    shape = (64,) + venv.single_action_space.shape
+    vsteps = max(1, per // 16)
+    for _ in range(3):
+        venv.step(vrng.uniform(-1.0, 1.0, shape).astype(np.float32))
+    pend = gym.make("Pendulum-v1")
+    pend.reset(seed=seed)
+    pend.action_space.seed(seed)
+    out = {k: [] for k in ("default", "no_diagnostics", "batched_64", "pendulum")}
+    resets = {"default": 0, "no_diagnostics": 0}
+    for _ in range(rounds):
+        w, c, r = _random_steps(env, rng, per)
+        out["default"].append((per, w, c))
+        resets["default"] += r
+        w, c, r = _random_steps(env_nd, rng_nd, per)
+        out["no_diagnostics"].append((per, w, c))
+        resets["no_diagnostics"] += r
+        t0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(vsteps):
+            venv.step(vrng.uniform(-1.0, 1.0, shape).astype(np.float32))
+        out["batched_64"].append((64 * vsteps, time.perf_counter() - t0,
+                                  time.process_time() - c0))  # fmt: skip
+        t0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(4 * per):
+            _, _, te, tr, _ = pend.step(pend.action_space.sample())
+            if te or tr:
+                pend.reset()
+        out["pendulum"].append((4 * per, time.perf_counter() - t0, time.process_time() - c0))
+    for e in (env, env_nd, venv, pend):
+        e.close()
+    res = {k: _summary(v) for k, v in out.items()}
+    for k, r in resets.items():
+        res[k]["episodes_reset"] = r
+    res["batched_64"].update(num_envs=64, vector_steps=rounds * vsteps)
+    res["rounds"] = rounds
+    return res
 
 
 def run_env(steps: int, seed: int, **kw) -> dict:
@@ -362,44 +420,6 @@ def cold_start(workers: int) -> dict:
     return out
 
 
-def run_pendulum(steps: int, seed: int) -> tuple[float, float]:
-    """Pendulum-v1 through gym.make with random actions: (steps per wall s, per CPU s)."""
-    env = gym.make("Pendulum-v1")
-    env.reset(seed=seed)
-    env.action_space.seed(seed)
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    for _ in range(steps):
-        _, _, te, tr, _ = env.step(env.action_space.sample())
-        if te or tr:
-            env.reset()
-    return steps / (time.perf_counter() - t0), steps / (time.process_time() - c0)
-
-
-def run_batched(num_envs: int, steps: int, seed: int, step_diagnostics: bool = True) -> dict:
-    """gym.make_vec(..., vectorization_mode="vector_entry_point"): N aircraft per compiled
-    control step (morphgym.envs.vector), random actions, autoreset; env steps per second
-    (N per vector step), wall and CPU."""
-    venv = gym.make_vec("MorphingGullWing-v0", num_envs=num_envs,
-                        vectorization_mode="vector_entry_point",
-                        step_diagnostics=step_diagnostics)  # fmt: skip
-    venv.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    shape = (num_envs,) + venv.single_action_space.shape
-    for _ in range(3):
-        venv.step(rng.uniform(-1.0, 1.0, shape).astype(np.float32))
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    for _ in range(steps):
-        venv.step(rng.uniform(-1.0, 1.0, shape).astype(np.float32))
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
-    venv.close()
-    n = num_envs * steps
-    return {"num_envs": num_envs, "vector_steps": steps, "steps_per_s": n / wall,
-            "steps_per_cpu_s": n / cpu}  # fmt: skip
-
-
 def run_exact_aero(steps: int, seed: int) -> dict:
     """The single env with exact lattice bases (``aero="exact"``: bases built at knots
     along the moving shape, through sim.step) instead of the table: steps/s, wall and
@@ -474,6 +494,12 @@ def main(argv=None):
     # 5000 steps of one env (~1 s) and 312 vector steps of 64 (20k env steps): shorter
     # runs sit in one second of a shared machine's load and in the first episodes
     ap.add_argument("--steps", type=int, default=5000)
+    ap.add_argument(
+        "--rounds",
+        type=int,
+        default=5,
+        help="rounds in turn of the headline loops (each STEPS / ROUNDS steps)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--cold", type=int, default=0, metavar="WORKERS",
@@ -484,44 +510,52 @@ def main(argv=None):
                     "steps of one env (the issue's figure: 1000000)")  # fmt: skip
     ap.add_argument("--memory-child", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    for name in ("steps", "memory", "cold", "memory_child"):
+    for name in ("steps", "rounds", "memory", "cold", "memory_child"):
         v = getattr(args, name)
-        if v < (1 if name == "steps" else 0):
-            ap.error(f"--{name.replace('_', '-')} {v}: must be >= {1 if name == 'steps' else 0}")
+        low = 1 if name in ("steps", "rounds") else 0
+        if v < low:
+            ap.error(f"--{name.replace('_', '-')} {v}: must be >= {low}")
     if args.memory_child:
         print(json.dumps(memory_child(args.memory_child, args.seed)))
         return None
-    # the headline figures first, from loops with nothing timed inside them
-    res = {"default_plain": run_env_plain(args.steps, args.seed)}
-    res["no_diagnostics_plain"] = run_env_plain(args.steps, args.seed, step_diagnostics=False)
+    # before the batched loops: after numba's parallel loops its idle worker threads
+    # compete with the exact path's LAPACK calls (measured: 13 against 106-200 steps/s)
+    res = {"exact_aero": run_exact_aero(max(20, args.steps // 50), args.seed)}
+    res["exact_steps_per_s"] = res["exact_aero"]["steps_per_s"]
+    # the headline figures: rounds in turn, nothing timed inside a round's loop
+    rd = interleaved(args.steps, args.seed, args.rounds)
+    res["default_plain"] = rd["default"]
+    res["no_diagnostics_plain"] = rd["no_diagnostics"]
+    res["batched_64"] = rd["batched_64"]
+    res["pendulum"] = rd["pendulum"]
+    res["rounds"] = rd["rounds"]
+    res["steps_per_s"] = rd["default"]["steps_per_s"]
+    res["steps_per_cpu_s"] = rd["default"]["steps_per_cpu_s"]
+    res["no_diagnostics_steps_per_s"] = rd["no_diagnostics"]["steps_per_s"]
+    res["batched_steps_per_s"] = rd["batched_64"]["steps_per_s"]
+    res["batched_steps_per_cpu_s"] = rd["batched_64"]["steps_per_cpu_s"]
+    res["pendulum_steps_per_s"] = rd["pendulum"]["steps_per_s"]
+    res["pendulum_steps_per_cpu_s"] = rd["pendulum"]["steps_per_cpu_s"]
+    # the split of a step (timed inside the loop), then inside the compiled call
     res["default"] = run_env(args.steps, args.seed)
     res["no_diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=False)
+    res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
     res["kernel_split"] = kernel_split(args.seed)
     res["python_overhead"] = env_python_overhead(1000, args.seed)
     res["env_python_us_per_step"] = res["python_overhead"]["env_python_us"]
-    res["pendulum_steps_per_s"], res["pendulum_steps_per_cpu_s"] = run_pendulum(20000, args.seed)
-    res["steps_per_s"] = res["default_plain"]["steps_per_s"]
-    res["steps_per_cpu_s"] = res["default_plain"]["steps_per_cpu_s"]
-    res["no_diagnostics_steps_per_s"] = res["no_diagnostics_plain"]["steps_per_s"]
-    res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
-    # before the batched run: after numba's parallel loops its idle worker threads
-    # compete with the exact path's LAPACK calls (measured: 13 against 106-200 steps/s)
-    res["exact_aero"] = run_exact_aero(max(20, args.steps // 50), args.seed)
-    res["exact_steps_per_s"] = res["exact_aero"]["steps_per_s"]
-    # N x steps / 16 env steps: a few seconds, episodes ending and restarting throughout
-    res["batched_64"] = run_batched(64, max(1, args.steps // 16), args.seed)
-    res["batched_steps_per_s"] = res["batched_64"]["steps_per_s"]
-    res["batched_steps_per_cpu_s"] = res["batched_64"]["steps_per_cpu_s"]
+    print(f"{args.rounds} rounds in turn of each loop below; median round [slowest, fastest] "
+          "(all steps / all the time)")  # fmt: skip
+    for k, name in (("default_plain", "default"), ("no_diagnostics_plain", "no_diagnostics"),
+                    ("batched_64", "batched N=64"), ("pendulum", "Pendulum-v1")):  # fmt: skip
+        r = res[k]
+        print(f"{name:15s} {r['steps_per_s']:7.0f} steps/s [{r['min_steps_per_s']:.0f}, "
+              f"{r['max_steps_per_s']:.0f}] ({r['overall_steps_per_s']:.0f}); "
+              f"{r['steps_per_cpu_s']:.0f} per CPU s, {r['steps']} steps")  # fmt: skip
     print(
-        f"batched N=64     {res['batched_steps_per_s']:6.0f} env steps/s "
-        f"({res['batched_steps_per_cpu_s']:.0f} per CPU s); exact-basis aero "
-        f"{res['exact_steps_per_s']:.0f} steps/s ({res['exact_aero']['steps_per_cpu_s']:.0f} "
-        f"per CPU s, {res['exact_aero']['basis_builds_per_step']:.2f} bases/step)"
+        f"exact-basis aero {res['exact_steps_per_s']:.0f} steps/s "
+        f"({res['exact_aero']['steps_per_cpu_s']:.0f} per CPU s, "
+        f"{res['exact_aero']['basis_builds_per_step']:.2f} bases/step)"
     )
-    for k in ("default", "no_diagnostics"):
-        r = res[f"{k}_plain"]
-        print(f"{k:15s} {r['steps_per_s']:6.0f} steps/s ({r['steps_per_cpu_s']:.0f} per CPU s), "
-              f"{r['steps']} steps with nothing timed inside the loop")  # fmt: skip
     for k in ("default", "no_diagnostics"):
         r = res[k]
         print(
@@ -549,10 +583,6 @@ def main(argv=None):
         f"{po['env_python_no_diagnostics_us']:.1f} us with step_diagnostics=False); "
         f"a bare Pendulum-v1 step {po['pendulum_us_bare']:.1f} us in the same run "
         f"(ratio {po['env_python_in_pendulum_steps']:.2f})"
-    )
-    print(
-        f"Pendulum-v1     {res['pendulum_steps_per_s']:8.0f} steps/s "
-        f"({res['pendulum_steps_per_cpu_s']:.0f} per CPU s)"
     )
     if args.memory:
         res["memory"] = m = run_memory(args.memory, args.seed)
