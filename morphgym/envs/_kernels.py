@@ -357,3 +357,84 @@ def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y,
         OF[k, 1] = t
         OF[k, 2] = psi_ref
         OF[k, 3] = r_ref
+
+
+@njit(cache=True)
+def batch_books(run, OI, OF, AUX, KK, T, PEAK, INTOL, elapsed, max_steps, max_episode_steps,
+                rewards, terms, truncs, ended, t_prev, peak_before, intol_before):  # fmt: skip
+    """The batched env's per-row bookkeeping after :func:`fused_steps_batch`, in place:
+    rewards, terminations (a termination code), truncations (the env's step limit
+    without a termination, or the TimeLimit's count whether or not it ended) and their
+    union ``ended``, each 0 where run is False; the step count KK, time T, peak morph
+    velocity ratio PEAK and in-tolerance count INTOL of the rows that ran, and the time
+    limit's count ``elapsed``; t_prev, peak_before, intol_before: T, PEAK, INTOL
+    before. Returns how many rows ended."""
+    n_ended = 0
+    for i in range(run.shape[0]):
+        t_prev[i] = T[i]
+        peak_before[i] = PEAK[i]
+        intol_before[i] = INTOL[i]
+        if not run[i]:
+            rewards[i] = 0.0
+            terms[i] = False
+            truncs[i] = False
+            ended[i] = False
+            continue
+        rewards[i] = OF[i, 0]
+        k_new = KK[i] + 1
+        term = OI[i, 3] != 0
+        elapsed[i] += 1
+        trunc = ((not term) and k_new >= max_steps) or elapsed[i] >= max_episode_steps
+        terms[i] = term
+        truncs[i] = trunc
+        ended[i] = term or trunc
+        n_ended += term or trunc
+        r = AUX[i, 9]
+        if r > PEAK[i]:
+            PEAK[i] = r
+        INTOL[i] = INTOL[i] + 1 if AUX[i, 12] != 0.0 else 0
+        T[i] = OF[i, 1]
+        KK[i] = k_new
+    return n_ended
+
+
+@njit(cache=True)
+def vector_info_rows(normal, T, T0, OF, PAR, AUX, TERMS, PEAK, CMD, wind_e, D, aux_rows,
+                     aux_cols, diag_on, S, cmd, W, DD):  # fmt: skip
+    """The batched env's info columns for the rows with normal[i] (a step that did not
+    end an episode), zero elsewhere: S (n_scalar + n_terms, N) the scalar keys' rows
+    (time, psi_ref, r_ref, AUX columns aux_cols into rows aux_rows, the heading target,
+    the airspeed error, the peak ratio) then the reward terms; cmd (N, n + 1) the
+    commands; W (N, 3) the wind; with diag_on DD (10, N, 3) the diagnostics' rows."""
+    ns = S.shape[0] - TERMS.shape[1]
+    for i in range(normal.shape[0]):
+        if not normal[i]:
+            for r in range(S.shape[0]):
+                S[r, i] = 0.0
+            for c in range(cmd.shape[1]):
+                cmd[i, c] = 0.0
+            for a in range(3):
+                W[i, a] = 0.0
+            if diag_on:
+                for j in range(DD.shape[0]):
+                    for a in range(3):
+                        DD[j, i, a] = 0.0
+            continue
+        S[0, i] = T[i] - T0[i]
+        S[1, i] = OF[i, 2]
+        S[2, i] = OF[i, 3]
+        S[4, i] = PAR[i, P_TARGET]
+        S[8, i] = AUX[i, 0] - PAR[i, P_VREF]
+        for j in range(aux_rows.shape[0]):
+            S[aux_rows[j], i] = AUX[i, aux_cols[j]]
+        S[16, i] = PEAK[i]
+        for j in range(TERMS.shape[1]):
+            S[ns + j, i] = TERMS[i, j]
+        for c in range(cmd.shape[1]):
+            cmd[i, c] = CMD[i, c]
+        for a in range(3):
+            W[i, a] = wind_e[a]
+        if diag_on:
+            for j in range(DD.shape[0]):
+                for a in range(3):
+                    DD[j, i, a] = D[i, j, a]

@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from morphgym.aero.tunnel import body_velocity
+from morphgym.dynamics.eom import euler_to_quat, quat_to_dcm
 from morphgym.envs import _kernels as K
 from morphgym.envs.tasks import (
     REWARD_TERMS,
@@ -644,25 +646,24 @@ class MorphingGullWingEnv(gym.Env):
         return t, f"stopped: {why or f'left envelope at t={t:.4f} s'}"
 
     def _trim(self, airspeed: float):
+        key = (self._ac_key, self.mesh, airspeed, self.trim_gull_deg)
+        tr = _TRIMS.get(key)
+        if tr is not None:  # every reset after the first at this airspeed
+            return tr
         from morphgym.analysis.trim import trim
 
-        key = (self._ac_key, self.mesh, airspeed, self.trim_gull_deg)
-        if key not in _TRIMS:
-            skey = (self._ac_key, self.mesh)
-            if skey not in _TRIM_SIMS:
-                from morphgym.sim import Simulator
+        skey = (self._ac_key, self.mesh)
+        if skey not in _TRIM_SIMS:
+            from morphgym.sim import Simulator
 
-                _TRIM_SIMS[skey] = Simulator(self.ac, mesh=self.mesh)
-            try:
-                kw = (
-                    {}
-                    if self.trim_gull_deg is None
-                    else {"free": "alpha", "gull_deg": self.trim_gull_deg}
-                )
-                _TRIMS[key] = trim(self.ac, airspeed, sim=_TRIM_SIMS[skey], **kw)
-            except ValueError as e:
-                raise ValueError(f"airspeed_range={self.airspeed_range}: {e}") from None
-        return _TRIMS[key]
+            _TRIM_SIMS[skey] = Simulator(self.ac, mesh=self.mesh)
+        g = self.trim_gull_deg
+        kw = {} if g is None else {"free": "alpha", "gull_deg": g}
+        try:
+            tr = _TRIMS[key] = trim(self.ac, airspeed, sim=_TRIM_SIMS[skey], **kw)
+        except ValueError as e:
+            raise ValueError(f"airspeed_range={self.airspeed_range}: {e}") from None
+        return tr
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed=None, options=None):
@@ -749,10 +750,19 @@ class MorphingGullWingEnv(gym.Env):
             )
         wind0 = self._wind_now(psi0).copy()
         self._wind = wind0
-        if st is None:
-            st = self._initial_state(tr, h, psi0, pert, wind0)
-        self._state = st
-        self._t0 = st.t
+        if st is None:  # the state vector at once (its State is built when asked for)
+            y, q_cmd, thr = self._initial_y(tr, h, psi0, pert, wind0)
+            self._st = None
+            self._y = y
+            self._t = 0.0
+            self._st_cmd = np.empty(self.n + 1)
+            self._st_cmd[: self.n] = q_cmd
+            self._st_cmd[self.n] = thr
+        else:
+            self._state = st
+            y = self._y
+            q_cmd, thr = st.q_cmd, st.throttle
+        self._t0 = self._t
         self._k = 0
         self._prev_a = np.zeros(self.action_space.shape[0])
         self._peak_ratio = 0.0
@@ -760,7 +770,7 @@ class MorphingGullWingEnv(gym.Env):
         self._done = False
         cap = self.max_steps + 1
         if getattr(self, "_T", None) is None or self._T.shape[0] < cap:
-            self._Y = np.zeros((cap, st.vector().shape[0]))
+            self._Y = np.zeros((cap, y.shape[0]))
             self._QC = np.zeros((cap, self.n))
             self._THR = np.zeros(cap)
             self._W = np.zeros((cap, 3))
@@ -776,8 +786,7 @@ class MorphingGullWingEnv(gym.Env):
             and self.turb is None
             and "_advance" not in vars(self)
         )
-        y = st.vector()
-        self._record(y, st.q_cmd, st.throttle, wind0, st.t)
+        self._record(y, q_cmd, thr, wind0, self._t0)
         par = np.zeros(K.N_PAR)
         par[K.P_VREF] = self.V_ref
         par[K.P_HREF] = self.h_ref
@@ -931,9 +940,7 @@ class MorphingGullWingEnv(gym.Env):
             self._termination = (term, detail)
         if self.step_diagnostics:
             if diag is not None:  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
-                rows = diag.copy()  # one copy, a view per key (cheaper than zip's iterator)
-                for i, key in enumerate(DIAG_KEYS):
-                    info[key] = rows[i]
+                info.update(zip(DIAG_KEYS, diag.copy(), strict=True))  # a view per row
             else:
                 n = self.n
                 d = self._diagnostics(self._y, cmd[:n], cmd[n])
@@ -1066,11 +1073,11 @@ class MorphingGullWingEnv(gym.Env):
         self._W[k] = wind
         self._T[k] = t
 
-    def _initial_state(self, tr, h, psi0, pert, wind_e):
-        from morphgym.aero.tunnel import body_velocity
-        from morphgym.dynamics.eom import euler_to_quat
-        from morphgym.sim import State
-
+    def _initial_y(self, tr, h, psi0, pert, wind_e):
+        """The episode's first state vector (layout of morphgym.dynamics.eom.Layout):
+        trim tr at altitude h and heading psi0, with the perturbations pert (8 draws in
+        [-1, 1] times ``perturbation_scale``) and the wind wind_e (NED, m/s). Returns
+        (y, q_cmd, throttle): the trim's commands."""
         s0 = tr.state
         P = PERTURB
         key = id(tr)  # trims are cached per airspeed: their angles with them
@@ -1083,11 +1090,18 @@ class MorphingGullWingEnv(gym.Env):
         phi = phi0 + math.radians(P["roll_deg"] * pert[3])
         th = th0 + math.radians(P["pitch_deg"] * pert[4])
         quat = euler_to_quat(phi, th, psi0)
-        C = _dcm(quat)
-        V_b = body_velocity(V, alpha, beta) + C.T @ wind_e
-        w_b = s0.omega_b + P["rate"] * pert[5:8]
-        return State(0.0, np.array([0.0, 0.0, -h]), quat, V_b, w_b, s0.q.copy(), s0.p.copy(),
-                     float(s0.thrust), s0.q_cmd.copy(), float(s0.throttle))  # fmt: skip
+        n = self.n
+        y = np.empty(14 + 2 * n)
+        y[0] = 0.0
+        y[1] = 0.0
+        y[2] = -h
+        y[3:7] = quat
+        y[7:10] = body_velocity(V, alpha, beta) + quat_to_dcm(quat).T @ wind_e
+        y[10:13] = s0.omega_b + P["rate"] * pert[5:8]
+        y[13 : 13 + n] = s0.q
+        y[13 + n : 13 + 2 * n] = s0.p
+        y[13 + 2 * n] = s0.thrust
+        return y, s0.q_cmd, float(s0.throttle)
 
     def _initial_from_option(self, st):
         from morphgym.sim import State

@@ -143,7 +143,6 @@ class MorphingGullWingVectorEnv(VectorEnv):
         # the rows of every per-env array of the compiled step; each sub-env's own
         # arrays are views of its row (bound again after each of its resets, _bind)
         self._Y = np.zeros((N, ny))
-        self._ACT = np.zeros((N, na))
         self._QT = np.zeros((N, n))
         self._THT = np.zeros(N)
         self._PREV = np.zeros((N, na))
@@ -166,6 +165,8 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._KK = np.zeros(N, dtype=np.int64)
         self._PEAK = np.zeros(N)
         self._INTOL = np.zeros(N, dtype=np.int64)
+        # the step's scratch: T, PEAK and INTOL before it
+        self._T_B, self._PEAK_B, self._INTOL_B = np.zeros(N), np.zeros(N), np.zeros(N, np.int64)
         self._OI = np.zeros((N, 4), dtype=np.int64)
         self._OF = np.zeros((N, 4))
         self._wind = np.array(e0.wind_e, dtype=float)
@@ -240,9 +241,8 @@ class MorphingGullWingVectorEnv(VectorEnv):
         e0 = self._envs[0]
         s = self.stepper.single
         fp = s.fp
-        self._ACT[run] = actions[run]
-        K.fused_steps_batch(
-            run, self._ACT, self._QT, e0._B, e0.q_lo, e0.q_hi, self._THT, THROTTLE_SCALE,
+        K.fused_steps_batch(  # the rows that do not run leave their actions unread
+            run, actions, self._QT, e0._B, e0.q_lo, e0.q_hi, self._THT, THROTTLE_SCALE,
             self._PREV, self._AC, self._CMD, self._Y, self._T, self._T0, self._PRF, e0.dt, s.h,
             self.n_sub, fp.act, fp.thrust, fp.mass, s.tab, s.rho, s.aero[3], True, fp.env,
             fp.envl, self.stepper.B, e0.step_diagnostics, self._D, self._PAR, self._wind,
@@ -280,7 +280,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         The rows that step go through one compiled call; the Python that follows is
         array arithmetic over the envs, and per env only where an episode ends or
         restarts (that env's own code builds its info, as a single env's step)."""
-        actions = np.asarray(actions, dtype=np.float64)
+        actions = np.ascontiguousarray(actions, dtype=np.float64)
         N = self.num_envs
         if actions.shape != (N,) + self.single_action_space.shape:
             raise ValueError(
@@ -289,33 +289,25 @@ class MorphingGullWingVectorEnv(VectorEnv):
         next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
         resetting = self._autoreset if next_step else np.zeros(N, dtype=bool)
         run = ~resetting
-        fin = np.isfinite(actions).all(axis=1)
-        if not fin[run].all():
-            i = int(np.flatnonzero(run & ~fin)[0])
-            self._envs[i]._bad_action(actions[i])
+        if not np.isfinite(actions).all():  # a resetting row's action is not used
+            bad = run & ~np.isfinite(actions).all(axis=1)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                self._envs[i]._bad_action(actions[i])
         self._run(run, actions)
         OI, OF = self._OI, self._OF
-        aux = self._AUX
-        rewards = np.where(run, OF[:, 0], 0.0)
+        rewards = np.empty(N)
+        terms = np.empty(N, dtype=bool)
+        truncs = np.empty(N, dtype=bool)
+        ended = np.empty(N, dtype=bool)  # kept as the next step's autoreset rows
+        peak_before, intol_before, t_prev = self._PEAK_B, self._INTOL_B, self._T_B
+        K.batch_books(run, OI, OF, self._AUX, self._KK, self._T, self._PEAK, self._INTOL,
+                      self._elapsed, self._envs[0].max_steps, self.max_episode_steps,
+                      rewards, terms, truncs, ended, t_prev, peak_before,
+                      intol_before)  # fmt: skip
         code = OI[:, 3]
-        k_new = self._KK + 1
-        terms = run & (code != 0)
-        self._elapsed[run] += 1
-        env_trunc = run & ~terms & (k_new >= self._envs[0].max_steps)
-        # gymnasium's TimeLimit truncates at its step count whether or not the env ended
-        truncs = env_trunc | (run & (self._elapsed >= self.max_episode_steps))
-        ended = terms | truncs
         self.final_obs = [None] * N
         self.final_infos = [None] * N
-        # per-env scalars after the step (as MorphingGullWingEnv._finish updates them)
-        peak_before = self._PEAK.copy()
-        intol_before = self._INTOL.copy()
-        ratio = aux[:, 9]
-        self._PEAK = np.where(run & (ratio > self._PEAK), ratio, self._PEAK)
-        self._INTOL = np.where(run, np.where(aux[:, 12] != 0.0, self._INTOL + 1, 0), self._INTOL)
-        t_prev = self._T.copy()
-        self._T = np.where(run, OF[:, 1], self._T)
-        self._KK = np.where(run, k_new, self._KK)
         obs = self._OBSR.copy()
         noisy = self._envs[0].sensor_noise > 0
         special: dict = {}  # env -> its row of the vector info (as gymnasium adds it)
@@ -353,7 +345,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
             self._elapsed[i] = 0
         normal = run & ~ended
         infos = self._vector_info(normal, special, own)
-        self._autoreset = ended.copy()
+        self._autoreset = ended
         self._obs = obs
         return obs.copy(), rewards, terms, truncs, infos
 
@@ -434,31 +426,16 @@ class MorphingGullWingVectorEnv(VectorEnv):
             return {}
         out: dict = {}
         if normal.any():
-            off = np.flatnonzero(~normal)
-            aux = self._AUX
-            V = aux[:, 0]
             # the columns as rows of a few fresh arrays (each key its own row: what
             # _add_info later writes into one key's row touches no other key)
             S = np.empty((len(_SCALAR_KEYS) + len(REWARD_TERMS), N))
-            S[0] = self._T - self._T0
-            S[1] = self._OF[:, 2]
-            S[2] = self._OF[:, 3]
-            S[4] = self._PAR[:, K.P_TARGET]
-            S[8] = V - self._PAR[:, K.P_VREF]
-            S[_AUX_ROWS] = aux[:, _AUX_COLS].T
-            S[16] = self._PEAK
-            S[len(_SCALAR_KEYS) :] = self._TERMS.T
-            cmd = self._CMD.copy()
+            cmd = np.empty_like(self._CMD)
             wind = np.empty((N, 3))
-            wind[:] = self._wind
             diag = self._envs[0].step_diagnostics
-            D = np.ascontiguousarray(self._D.transpose(1, 0, 2)) if diag else None
-            if off.size:
-                S[:, off] = 0.0
-                cmd[off] = 0.0
-                wind[off] = 0.0
-                if diag:
-                    D[:, off] = 0.0
+            D = np.empty((self._D.shape[1], N, 3) if diag else (0, 0, 3))
+            K.vector_info_rows(normal, self._T, self._T0, self._OF, self._PAR, self._AUX,
+                               self._TERMS, self._PEAK, self._CMD, self._wind, self._D,
+                               _AUX_ROWS, _AUX_COLS, diag, S, cmd, wind, D)  # fmt: skip
             nk = len(_SCALAR_KEYS) + 2 + len(REWARD_TERMS) + 2 + (len(DIAG_KEYS) if diag else 0)
             M = np.empty((nk, N), dtype=np.bool_)
             M[:] = normal
