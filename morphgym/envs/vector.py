@@ -280,7 +280,9 @@ class MorphingGullWingVectorEnv(VectorEnv):
         The rows that step go through one compiled call; the Python that follows is
         array arithmetic over the envs, and per env only where an episode ends or
         restarts (that env's own code builds its info, as a single env's step)."""
-        actions = np.ascontiguousarray(actions, dtype=np.float64)
+        # the compiled step is typed for writable, aligned C arrays: anything else (a
+        # read-only or broadcast array) is copied, not given a compile of its own
+        actions = np.require(np.asarray(actions, dtype=np.float64), None, ("C", "A", "W"))
         N = self.num_envs
         if actions.shape != (N,) + self.single_action_space.shape:
             raise ValueError(

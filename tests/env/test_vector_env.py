@@ -178,3 +178,33 @@ def test_add_info_equals_gymnasiums():
 
     assert dtypes(ours) == dtypes(ref)
     vec.close()
+
+
+def test_read_only_and_broadcast_actions_step_the_same_compiled_kernel():
+    """A read-only or broadcast actions array steps like a fresh one, through the same
+    compiled step (another array type would compile the parallel kernel again)."""
+    from morphgym.envs import _kernels as K
+
+    def run(make):
+        vec = gym.make_vec(ID, num_envs=2, vectorization_mode="vector_entry_point")
+        vec.reset(seed=3)
+        out = [vec.step(make(np.full((2, 5), 0.3 * s))) for s in (1, -1, 1)]
+        vec.close()
+        return out
+
+    ref = run(np.array)
+    n_sig = len(K.fused_steps_batch.signatures)
+
+    def read_only(a):
+        a = a.copy()
+        a.setflags(write=False)
+        return a
+
+    for make in (read_only, lambda a: np.broadcast_to(a[0], a.shape)):
+        got = run(make)
+        for (o1, r1, te1, tr1, _), (o2, r2, te2, tr2, _) in zip(ref, got, strict=True):
+            np.testing.assert_array_equal(o1, o2)
+            np.testing.assert_array_equal(r1, r2)
+            np.testing.assert_array_equal(te1, te2)
+            np.testing.assert_array_equal(tr1, tr2)
+    assert len(K.fused_steps_batch.signatures) == n_sig
