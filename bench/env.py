@@ -5,10 +5,11 @@
 
 Default settings, one process. The headline figures come from loops with nothing timed
 inside them, run in R rounds taken in turn (5 by default, N / R steps each): one env
-(``steps_per_s``), the same with ``step_diagnostics=False``, the batched env
-(``gym.make_vec(..., vectorization_mode="vector_entry_point")``, N = 64:
-``batched_steps_per_s``) and gymnasium's Pendulum-v1 as a yardstick. Each figure is its
-median round, with the slowest and fastest round and all steps over all the time
+(``steps_per_s``), the same with ``step_diagnostics=True`` (``diagnostics_steps_per_s``),
+the batched env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``, N = 64:
+``batched_steps_per_s``), the same with ``step_diagnostics=True``
+(``batched_diagnostics_steps_per_s``) and gymnasium's Pendulum-v1 as a yardstick. Each
+figure is its median round, with the slowest and fastest round and all steps over all the time
 beside it. The single env with exact lattice bases instead of the table
 (``exact_steps_per_s``) is timed first. A second run of one env then reports the
 share of the step spent in the physics call (with the default tabulated aero, the
@@ -108,52 +109,60 @@ def _summary(rounds: list[tuple[int, float, float]]) -> dict:
 
 
 def interleaved(steps: int, seed: int, rounds: int) -> dict:
-    """The headline figures: one env (default, and ``step_diagnostics=False``), the
-    batched env (N = 64) and Pendulum-v1, each run in ``rounds`` rounds taken in turn,
+    """The headline figures: one env and the batched env (N = 64), each at default
+    settings and with ``step_diagnostics=True``, and Pendulum-v1, each run in ``rounds``
+    rounds taken in turn,
     with nothing timed inside a round's loop. Each figure is its median round: on a
     shared machine the speed drifts by up to 2x from one second to the next, and
     rounds in turn put every figure through the same drift. Envs persist across
     rounds (episodes continue and restart as they end)."""
     per = max(1, steps // rounds)
     env, rng = _warm_env(seed)
-    env_nd, rng_nd = _warm_env(seed, step_diagnostics=False)
-    venv = gym.make_vec("MorphingGullWing-v0", num_envs=64,
-                        vectorization_mode="vector_entry_point")  # fmt: skip
-    venv.reset(seed=seed)
-    vrng = np.random.default_rng(seed)
-    shape = (64,) + venv.single_action_space.shape
+    env_nd, rng_nd = _warm_env(seed, step_diagnostics=True)
+    venvs, vrngs = [], []
+    for diag in (False, True):
+        venv = gym.make_vec("MorphingGullWing-v0", num_envs=64, step_diagnostics=diag,
+                            vectorization_mode="vector_entry_point")  # fmt: skip
+        venv.reset(seed=seed)
+        vrngs.append(np.random.default_rng(seed))
+        venvs.append(venv)
+    shape = (64,) + venvs[0].single_action_space.shape
     vsteps = max(1, per // 16)
-    for _ in range(3):
-        venv.step(vrng.uniform(-1.0, 1.0, shape).astype(np.float32))
+    for venv, vrng in zip(venvs, vrngs, strict=True):
+        for _ in range(3):
+            venv.step(vrng.uniform(-1.0, 1.0, shape).astype(np.float32))
     pend = gym.make("Pendulum-v1")
     pend.reset(seed=seed)
     pend.action_space.seed(seed)
-    out = {k: [] for k in ("default", "no_diagnostics", "batched_64", "pendulum")}
-    resets = {"default": 0, "no_diagnostics": 0}
+    out = {k: [] for k in ("default", "diagnostics", "batched_64", "batched_64_diagnostics",
+                           "pendulum")}  # fmt: skip
+    resets = {"default": 0, "diagnostics": 0}
     for _ in range(rounds):
         w, c, r = _random_steps(env, rng, per)
         out["default"].append((per, w, c))
         resets["default"] += r
         w, c, r = _random_steps(env_nd, rng_nd, per)
-        out["no_diagnostics"].append((per, w, c))
-        resets["no_diagnostics"] += r
-        t0, c0 = time.perf_counter(), time.process_time()
-        for _ in range(vsteps):
-            venv.step(vrng.uniform(-1.0, 1.0, shape).astype(np.float32))
-        out["batched_64"].append((64 * vsteps, time.perf_counter() - t0,
-                                  time.process_time() - c0))  # fmt: skip
+        out["diagnostics"].append((per, w, c))
+        resets["diagnostics"] += r
+        for key, venv, vrng in zip(("batched_64", "batched_64_diagnostics"), venvs, vrngs,
+                                   strict=True):  # fmt: skip
+            t0, c0 = time.perf_counter(), time.process_time()
+            for _ in range(vsteps):
+                venv.step(vrng.uniform(-1.0, 1.0, shape).astype(np.float32))
+            out[key].append((64 * vsteps, time.perf_counter() - t0, time.process_time() - c0))
         t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(4 * per):
             _, _, te, tr, _ = pend.step(pend.action_space.sample())
             if te or tr:
                 pend.reset()
         out["pendulum"].append((4 * per, time.perf_counter() - t0, time.process_time() - c0))
-    for e in (env, env_nd, venv, pend):
+    for e in (env, env_nd, *venvs, pend):
         e.close()
     res = {k: _summary(v) for k, v in out.items()}
     for k, r in resets.items():
         res[k]["episodes_reset"] = r
-    res["batched_64"].update(num_envs=64, vector_steps=rounds * vsteps)
+    for k in ("batched_64", "batched_64_diagnostics"):
+        res[k].update(num_envs=64, vector_steps=rounds * vsteps)
     res["rounds"] = rounds
     return res
 
@@ -212,8 +221,9 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
     """What one compiled control step is made of, timed inside compiled loops (no call
     overhead): a table evaluation of the load basis, a right-hand side of the EOM with
     the wings moving, and the whole step; plus the call overhead from Python (argument
-    unboxing). The step does n_sub + 1 table evaluations (one per RK4 substep, one for
-    the diagnostics) and 4 n_sub + 1 right-hand sides."""
+    unboxing). At default settings the step does n_sub table evaluations (one per RK4
+    substep) and 4 n_sub right-hand sides; with ``step_diagnostics=True`` one more of
+    each, for the diagnostics at the state reached."""
     from numba import njit
 
     from morphgym.aero.table import table_basis_into
@@ -234,13 +244,13 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
 
     @njit
     def loop_step(Y0, Q, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, cache, envl,
-                  bufs, out):  # fmt: skip
+                  bufs, out, diag_on):  # fmt: skip
         y = Y0.copy()
         for k in range(Q.shape[0]):
             if k % 50 == 0:
                 y[:] = Y0
             table_steps_diag(y, Q[k], thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
-                             cache, envl, bufs, True, out)  # fmt: skip
+                             cache, envl, bufs, diag_on, out)  # fmt: skip
 
     env = gym.make("MorphingGullWing-v0")
     u = env.unwrapped
@@ -254,10 +264,12 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
     out = np.zeros((10, 3))
     args = (0.5, stp.h, u.substeps, fp.act, fp.thrust, fp.mass, stp.tab, stp.rho, stp.aero,
             fp.env, fp.cache, fp.envl, stp.bufs, out)  # fmt: skip
-    loop_step(y0, Q[:5], *args)
-    t0 = time.perf_counter()
-    loop_step(y0, Q, *args)
-    step_us = 1e6 * (time.perf_counter() - t0) / reps
+    step_us = {}
+    for diag_on in (False, True):
+        loop_step(y0, Q[:5], *args, diag_on)
+        t0 = time.perf_counter()
+        loop_step(y0, Q, *args, diag_on)
+        step_us[diag_on] = 1e6 * (time.perf_counter() - t0) / reps
     QF, QM, Jp, cA, Mp, _ = stp.aero
     q = y0[13 : 13 + n].copy()
     targs = (q, stp.rho, stp.tab, QF, QM, Jp, Mp, stp.bufs[3])
@@ -274,10 +286,10 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
     loop_rhs(reps, *rargs)
     rhs_us = 1e6 * (time.perf_counter() - t0) / reps
     d = np.zeros((10, 3))
-    stp.step_diag(y0.copy(), Q[0], 0.5, u.substeps, d)
+    stp.step_diag(y0.copy(), Q[0], 0.5, u.substeps, d, False)
     t0 = time.perf_counter()
     for k in range(reps):
-        stp.step_diag(y0.copy(), Q[k], 0.5, u.substeps, d)
+        stp.step_diag(y0.copy(), Q[k], 0.5, u.substeps, d, False)
     call_us = 1e6 * (time.perf_counter() - t0) / reps
     # the env's one compiled call, returning at its action check (a non-finite action):
     # what calling it from Python costs before any arithmetic (its ~60 array arguments
@@ -296,11 +308,12 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
         "fused_call_dispatch_us": dispatch_us,
         "table_eval_us": table_us,
         "rhs_moving_us": rhs_us,
-        "compiled_step_us": step_us,
-        "table_share_of_step": (m + 1) * table_us / step_us,
-        "rhs_share_of_step": (4 * m + 1) * rhs_us / step_us,
+        "compiled_step_us": step_us[False],
+        "compiled_step_diagnostics_us": step_us[True],
+        "table_share_of_step": m * table_us / step_us[False],
+        "rhs_share_of_step": 4 * m * rhs_us / step_us[False],
         "call_from_python_us": call_us,
-        "call_overhead_us": call_us - step_us,
+        "call_overhead_us": call_us - step_us[False],
     }
 
 
@@ -310,12 +323,12 @@ def env_python_overhead(steps: int, seed: int) -> dict:
     The one compiled call of the step (``_fused_call``: actuators, RK4, diagnostics,
     observation, reward terms and termination checks) is replaced by a stub that
     reports a step gone well, so that nothing but the env's Python is timed: the
-    argument checks, the bookkeeping and the info dict. At default settings (the
-    diagnostics' ten info entries included), then with ``step_diagnostics=False``;
-    the bare env (no wrappers), and through gym.make's wrappers."""
+    argument checks, the bookkeeping and the info dict. At default settings, then
+    with ``step_diagnostics=True`` (the diagnostics' ten info entries); the bare env
+    (no wrappers), and through gym.make's wrappers."""
     out = {}
-    for label, wrapped, diag in (("bare", False, True), ("gym_make", True, True),
-                                 ("bare_no_diagnostics", False, False)):  # fmt: skip
+    for label, wrapped, diag in (("bare", False, False), ("gym_make", True, False),
+                                 ("bare_diagnostics", False, True)):  # fmt: skip
         env = gym.make("MorphingGullWing-v0", step_diagnostics=diag)
         u = env.unwrapped
         stepper = env if wrapped else u
@@ -356,7 +369,7 @@ def env_python_overhead(steps: int, seed: int) -> dict:
     out["stub_us"] = stub
     out["env_python_us"] = out["bare"] - stub
     out["env_python_via_gym_make_us"] = out["gym_make"] - stub
-    out["env_python_no_diagnostics_us"] = out["bare_no_diagnostics"] - stub
+    out["env_python_diagnostics_us"] = out["bare_diagnostics"] - stub
     out["env_python_in_pendulum_steps"] = out["env_python_us"] / out["pendulum_us_bare"]
     return out
 
@@ -525,28 +538,31 @@ def main(argv=None):
     # the headline figures: rounds in turn, nothing timed inside a round's loop
     rd = interleaved(args.steps, args.seed, args.rounds)
     res["default_plain"] = rd["default"]
-    res["no_diagnostics_plain"] = rd["no_diagnostics"]
+    res["diagnostics_plain"] = rd["diagnostics"]
     res["batched_64"] = rd["batched_64"]
+    res["batched_64_diagnostics"] = rd["batched_64_diagnostics"]
     res["pendulum"] = rd["pendulum"]
     res["rounds"] = rd["rounds"]
     res["steps_per_s"] = rd["default"]["steps_per_s"]
     res["steps_per_cpu_s"] = rd["default"]["steps_per_cpu_s"]
-    res["no_diagnostics_steps_per_s"] = rd["no_diagnostics"]["steps_per_s"]
+    res["diagnostics_steps_per_s"] = rd["diagnostics"]["steps_per_s"]
     res["batched_steps_per_s"] = rd["batched_64"]["steps_per_s"]
+    res["batched_diagnostics_steps_per_s"] = rd["batched_64_diagnostics"]["steps_per_s"]
     res["batched_steps_per_cpu_s"] = rd["batched_64"]["steps_per_cpu_s"]
     res["pendulum_steps_per_s"] = rd["pendulum"]["steps_per_s"]
     res["pendulum_steps_per_cpu_s"] = rd["pendulum"]["steps_per_cpu_s"]
     # the split of a step (timed inside the loop), then inside the compiled call
     res["default"] = run_env(args.steps, args.seed)
-    res["no_diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=False)
+    res["diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=True)
     res["basis_builds_per_step"] = res["default"]["basis_builds_per_step"]
     res["kernel_split"] = kernel_split(args.seed)
     res["python_overhead"] = env_python_overhead(1000, args.seed)
     res["env_python_us_per_step"] = res["python_overhead"]["env_python_us"]
     print(f"{args.rounds} rounds in turn of each loop below; median round [slowest, fastest] "
           "(all steps / all the time)")  # fmt: skip
-    for k, name in (("default_plain", "default"), ("no_diagnostics_plain", "no_diagnostics"),
-                    ("batched_64", "batched N=64"), ("pendulum", "Pendulum-v1")):  # fmt: skip
+    for k, name in (("default_plain", "default"), ("diagnostics_plain", "diagnostics"),
+                    ("batched_64", "batched N=64"), ("batched_64_diagnostics", "batched diag"),
+                    ("pendulum", "Pendulum-v1")):  # fmt: skip
         r = res[k]
         print(f"{name:15s} {r['steps_per_s']:7.0f} steps/s [{r['min_steps_per_s']:.0f}, "
               f"{r['max_steps_per_s']:.0f}] ({r['overall_steps_per_s']:.0f}); "
@@ -556,7 +572,7 @@ def main(argv=None):
         f"({res['exact_aero']['steps_per_cpu_s']:.0f} per CPU s, "
         f"{res['exact_aero']['basis_builds_per_step']:.2f} bases/step)"
     )
-    for k in ("default", "no_diagnostics"):
+    for k in ("default", "diagnostics"):
         r = res[k]
         print(
             f"{k + ' split':15s} {r['steps_per_s']:6.0f} steps/s "
@@ -569,9 +585,10 @@ def main(argv=None):
         )
     ks = res["kernel_split"]
     print(
-        f"compiled step    {ks['compiled_step_us']:.0f} us inside numba: table evaluation "
-        f"{ks['table_eval_us']:.1f} us x (substeps + 1) = {100 * ks['table_share_of_step']:.0f}%, "
-        f"EOM right-hand side {ks['rhs_moving_us']:.1f} us x (4 substeps + 1) = "
+        f"compiled step    {ks['compiled_step_us']:.0f} us inside numba "
+        f"({ks['compiled_step_diagnostics_us']:.0f} us with the diagnostics): table evaluation "
+        f"{ks['table_eval_us']:.1f} us x substeps = {100 * ks['table_share_of_step']:.0f}%, "
+        f"EOM right-hand side {ks['rhs_moving_us']:.1f} us x 4 substeps = "
         f"{100 * ks['rhs_share_of_step']:.0f}%; called from Python {ks['call_from_python_us']:.0f}"
         f" us (argument unboxing {ks['call_overhead_us']:.0f} us); the env's one call "
         f"returning at once {ks['fused_call_dispatch_us']:.1f} us"
@@ -580,7 +597,7 @@ def main(argv=None):
     print(
         f"env's own Python around the physics call: {po['env_python_us']:.1f} us/step "
         f"({po['env_python_via_gym_make_us']:.1f} us through gym.make's wrappers, "
-        f"{po['env_python_no_diagnostics_us']:.1f} us with step_diagnostics=False); "
+        f"{po['env_python_diagnostics_us']:.1f} us with step_diagnostics=True); "
         f"a bare Pendulum-v1 step {po['pendulum_us_bare']:.1f} us in the same run "
         f"(ratio {po['env_python_in_pendulum_steps']:.2f})"
     )

@@ -331,6 +331,13 @@ class MorphingGullWingEnv(gym.Env):
       fewest RK4 steps of at most 20 ms (1 at the default 50 Hz): measured against
       8 substeps, the attitude differs by under 0.01 deg over 30 s of PID turns
       (README, "Speed").
+      Also before release, the default ``step_diagnostics`` went from True to False:
+      M1-M4, F1-F4 and the loads in every step's info cost a second table
+      evaluation and a fifth right-hand side, a quarter of the compiled step, and no
+      observation, reward, controller or training config reads them.
+      ``step_diagnostics=True`` puts them back in every step's info, and
+      ``env.unwrapped.history()`` gives them for any episode after the fact (from
+      the exact lattice).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -365,7 +372,7 @@ class MorphingGullWingEnv(gym.Env):
         sensor_noise: float = 0.0,
         reward_weights: dict | None = None,
         observation: str = "box",
-        step_diagnostics: bool = True,
+        step_diagnostics: bool = False,
         max_morph_velocity_ratio: float | None = None,
         altitude_band_m: float = 100.0,
         airspeed_band: float = 30.0,

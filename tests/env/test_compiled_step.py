@@ -25,7 +25,11 @@ def _rollout(env, actions, seed):
     return out, env.unwrapped._y.copy()
 
 
-@pytest.mark.parametrize("kw", [{}, {"model": "inertia_only"}, {"actuation": "antisymmetric"}])
+@pytest.mark.parametrize(
+    "kw",
+    [{"step_diagnostics": True}, {"model": "inertia_only", "step_diagnostics": True},
+     {"actuation": "antisymmetric", "step_diagnostics": True}],
+)  # fmt: skip
 def test_compiled_step_equals_sim_step_bit_for_bit(kw):
     """Random actions (wings moving every step), zero actions (a held shape) and
     clipped ones: observations, rewards, flags, the diagnostics and the final state
@@ -92,7 +96,7 @@ def _full_rollout(env, actions, fuse):
     return out, [r[:k].copy() for r in (u._Y, u._QC, u._THR, u._W, u._T)]
 
 
-@pytest.mark.parametrize("kw", [{}, {"actuation": "antisymmetric", "step_diagnostics": False}])
+@pytest.mark.parametrize("kw", [{"step_diagnostics": True}, {"actuation": "antisymmetric"}])
 def test_fused_step_equals_separate_calls_bit_for_bit(kw):
     """The one-call step (commands, physics, record, reference, observation, reward)
     against the same arithmetic as separate calls (command_into, the compiled physics,

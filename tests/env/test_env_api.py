@@ -172,7 +172,7 @@ def test_reward_terms_sum_to_reward_exactly():
 
 
 def test_step_info_carries_the_evaluation_quantities():
-    env = make()
+    env = make(step_diagnostics=True)
     env.reset(seed=2)
     *_, info = env.step(np.full(5, 0.3, np.float32))
     for k in ("psi_ref", "heading_error", "altitude_error", "airspeed_error", "alpha", "beta",
@@ -327,7 +327,7 @@ def test_adaptive_integrator_and_substeps_run_the_same_task():
 def test_step_loads_agree_with_the_exact_lattice():
     """info's M4 and aero loads come from the step's own aero model; against the exact
     lattice at the same states they agree to 1% of each vector's size."""
-    env = make()
+    env = make(step_diagnostics=True)
     env.reset(seed=0)
     u = env.unwrapped
     rng = np.random.default_rng(0)

@@ -32,17 +32,19 @@ def _same(a, b, path=""):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=path)
 
 
+@pytest.mark.parametrize("diag", [False, True])
 @pytest.mark.parametrize("mode", ["next_step", "same_step"])
-def test_batched_equals_sync_vector_env_bit_for_bit(mode):
+def test_batched_equals_sync_vector_env_bit_for_bit(mode, diag):
     """Observations, rewards, terminations, truncations and the whole info dict of the
     batched env equal gymnasium's SyncVectorEnv over gym.make envs (the single env's own
     sim.step, its TimeLimit) at every step, through autoresets, for either mode."""
     N, steps = 3, 40
     am = AutoresetMode.NEXT_STEP if mode == "next_step" else AutoresetMode.SAME_STEP
     ref = gym.make_vec(ID, num_envs=N, vectorization_mode="sync",
-                       vector_kwargs={"autoreset_mode": am}, **KW)  # fmt: skip
+                       vector_kwargs={"autoreset_mode": am}, step_diagnostics=diag,
+                       **KW)  # fmt: skip
     vec = gym.make_vec(ID, num_envs=N, vectorization_mode="vector_entry_point",
-                       autoreset_mode=mode, **KW)  # fmt: skip
+                       autoreset_mode=mode, step_diagnostics=diag, **KW)  # fmt: skip
     assert isinstance(vec.unwrapped, MorphingGullWingVectorEnv)
     assert vec.metadata["autoreset_mode"] == am
     o1, i1 = ref.reset(seed=11)
