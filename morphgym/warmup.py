@@ -148,16 +148,42 @@ def _stages():
                 if term or trunc:
                     e.reset()
 
+    def batched():
+        # the batched env's numba-parallel step is a kernel of its own (~40 s to compile):
+        # without this stage a first make_vec(..., "vector_entry_point") would compile it
+        # silently at its first step
+        import numpy as np
+
+        from morphgym.envs.vector import MorphingGullWingVectorEnv
+
+        rng = np.random.default_rng(0)
+        for diag in (False, True):
+            v = MorphingGullWingVectorEnv(num_envs=2, step_diagnostics=diag)
+            v.reset(seed=0)
+            for _ in range(3):
+                v.step(rng.uniform(-0.3, 0.3, (2, 5)).astype(np.float32))
+            v.close()
+
     def exact():
+        import numpy as np
+
         import morphgym
+        from morphgym.envs.gull_wing import MorphingGullWingEnv
 
         ac = morphgym.load_aircraft("gull_wing")
         tr = morphgym.trim(ac, 90.0, mesh="coarse")
         sim = morphgym.Simulator(ac, mesh="coarse", integrator="rkm")
         cmd = dict(tr.commands, gull_left=tr.commands["gull_left"] - 0.1)
         sim.step(tr.state, cmd, 0.02)
+        # the env's aero="exact" path (lattice bases at knots along the moving shape)
+        e = MorphingGullWingEnv(aero="exact", step_diagnostics=True)
+        e.reset(seed=0)
+        rng = np.random.default_rng(0)
+        for _ in range(3):
+            e.step(rng.uniform(-0.3, 0.3, 5).astype(np.float32))
 
-    return [("lattice", tunnel), ("trim", trim), ("environment", env), ("exact path", exact)]
+    return [("lattice", tunnel), ("trim", trim), ("environment", env), ("batched env", batched),
+            ("exact path", exact)]  # fmt: skip
 
 
 _RUNNING_ENV = "_MORPHGYM_WARMUP_PID"

@@ -598,13 +598,23 @@ class MorphingGullWingEnv(gym.Env):
 
     @_state.setter
     def _state(self, st):
-        self._st = st
         if st is None:
+            self._st = None
             self._y = None
             return
-        self._y = st.vector().copy()
-        self._t = float(st.t)
-        self._st_cmd = np.append(np.asarray(st.q_cmd, float), float(st.throttle))
+        self._set_y(st.vector().copy(), st.t, st.q_cmd, st.throttle, st)
+
+    def _set_y(self, y, t, q_cmd, thr, st=None):
+        """Make y (layout of morphgym.dynamics.eom.Layout) the state at time t (s), with
+        commands q_cmd (rad) and throttle thr; st: its State, or None to build it only
+        when asked for (:attr:`_state`)."""
+        self._st = st
+        self._y = y
+        self._t = float(t)
+        cmd = np.empty(self.n + 1)
+        cmd[: self.n] = q_cmd
+        cmd[self.n] = thr
+        self._st_cmd = cmd
 
     def _make_sim(self, ac, omega):
         from morphgym.dynamics.control_step import TableFastPath
@@ -759,12 +769,7 @@ class MorphingGullWingEnv(gym.Env):
         self._wind = wind0
         if st is None:  # the state vector at once (its State is built when asked for)
             y, q_cmd, thr = self._initial_y(tr, h, psi0, pert, wind0)
-            self._st = None
-            self._y = y
-            self._t = 0.0
-            self._st_cmd = np.empty(self.n + 1)
-            self._st_cmd[: self.n] = q_cmd
-            self._st_cmd[self.n] = thr
+            self._set_y(y, 0.0, q_cmd, thr)
         else:
             self._state = st
             y = self._y

@@ -19,7 +19,7 @@ def test_warmup_command_runs_every_stage_and_exits():
         timeout=900,
     )
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "[4/4]" in r.stderr and "done in" in r.stderr, r.stderr[-2000:]
+    assert "[5/5]" in r.stderr and "done in" in r.stderr, r.stderr[-2000:]
 
 
 def test_stale_numba_cache_is_cleared_with_a_new_code_key(tmp_path):
@@ -42,3 +42,29 @@ def test_stale_numba_cache_is_cleared_with_a_new_code_key(tmp_path):
     n = clear_stale_cache(str(tmp_path))
     assert n >= 2 and numba_cache_files(str(tmp_path)) == []
     assert other.exists()
+
+
+def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
+    """After the warm-up, a new process's batched env (its numba-parallel step, ~40 s to
+    compile) and the env's aero="exact" path load their kernels from the cache: before
+    they were not in the warm-up's workload, and their first step compiled silently."""
+    code = (
+        "import numpy as np, gymnasium as gym, morphgym\n"
+        "from morphgym.envs import _kernels as K\n"
+        "from morphgym.dynamics import fast as F\n"
+        "v = gym.make_vec('MorphingGullWing-v0', num_envs=2,"
+        " vectorization_mode='vector_entry_point')\n"
+        "v.reset(seed=1)\n"
+        "for _ in range(3): v.step(np.full((2, 5), 0.2, np.float32))\n"
+        "e = gym.make('MorphingGullWing-v0', aero='exact')\n"
+        "e.reset(seed=1)\n"
+        "for _ in range(3): e.step(np.full(5, 0.2, np.float32))\n"
+        "fs = (K.fused_steps_batch, K.batch_books, K.vector_info_rows, F.rk4_run_moving)\n"
+        "print(sum(f.stats.cache_hits.total() for f in fs),"
+        " sum(f.stats.cache_misses.total() for f in fs))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=900)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    hits, misses = map(int, r.stdout.split()[-2:])
+    assert misses == 0 and hits >= 4, (hits, misses, r.stderr[-2000:])
