@@ -151,18 +151,18 @@ def _stages():
     def batched():
         # the batched env's numba-parallel step is a kernel of its own (~40 s to compile):
         # without this stage a first make_vec(..., "vector_entry_point") would compile it
-        # silently at its first step
+        # silently at its first step (the diagnostics flag is an argument, not a type:
+        # one setting compiles both)
         import numpy as np
 
         from morphgym.envs.vector import MorphingGullWingVectorEnv
 
         rng = np.random.default_rng(0)
-        for diag in (False, True):
-            v = MorphingGullWingVectorEnv(num_envs=2, step_diagnostics=diag)
-            v.reset(seed=0)
-            for _ in range(3):
-                v.step(rng.uniform(-0.3, 0.3, (2, 5)).astype(np.float32))
-            v.close()
+        v = MorphingGullWingVectorEnv(num_envs=2, step_diagnostics=True)
+        v.reset(seed=0)
+        for _ in range(3):
+            v.step(rng.uniform(-0.3, 0.3, (2, 5)).astype(np.float32))
+        v.close()
 
     def exact():
         import numpy as np

@@ -368,8 +368,7 @@ def batch_books(run, OI, OF, AUX, KK, T, PEAK, INTOL, elapsed, max_steps, max_ep
     union ``ended``, each 0 where run is False; the step count KK, time T, peak morph
     velocity ratio PEAK and in-tolerance count INTOL of the rows that ran, and the time
     limit's count ``elapsed``; t_prev, peak_before, intol_before: T, PEAK, INTOL
-    before. Returns how many rows ended."""
-    n_ended = 0
+    before."""
     for i in range(run.shape[0]):
         t_prev[i] = T[i]
         peak_before[i] = PEAK[i]
@@ -388,14 +387,12 @@ def batch_books(run, OI, OF, AUX, KK, T, PEAK, INTOL, elapsed, max_steps, max_ep
         terms[i] = term
         truncs[i] = trunc
         ended[i] = term or trunc
-        n_ended += term or trunc
         r = AUX[i, 9]
         if r > PEAK[i]:
             PEAK[i] = r
         INTOL[i] = INTOL[i] + 1 if AUX[i, 12] != 0.0 else 0
         T[i] = OF[i, 1]
         KK[i] = k_new
-    return n_ended
 
 
 @njit(cache=True)

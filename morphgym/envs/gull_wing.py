@@ -740,7 +740,7 @@ class MorphingGullWingEnv(gym.Env):
 
         if "initial_state" in opts:
             st = self._initial_from_option(opts["initial_state"])
-            v_air = st.V_b - _dcm(st.quat_eb).T @ self.wind_e
+            v_air = st.V_b - quat_to_dcm(st.quat_eb).T @ self.wind_e
             V_ref = float(np.linalg.norm(v_air))
             h = float(-st.R_e[2])
             psi0 = float(st.euler[2])
@@ -1125,7 +1125,7 @@ class MorphingGullWingEnv(gym.Env):
         except ValueError as e:
             raise ValueError(f"options['initial_state']: {e}") from None
         st = st.copy()
-        C = _dcm(st.quat_eb)
+        C = quat_to_dcm(st.quat_eb)
         v = st.V_b - C.T @ self.wind_e
         V = float(np.linalg.norm(v))
         env = self.sim.envelope
@@ -1191,12 +1191,6 @@ class MorphingGullWingEnv(gym.Env):
 
 
 DIAG_KEYS = ("M1", "M2", "M3", "M4", "F1", "F2", "F3", "F4", "F_aero_b", "M_aero_b")
-
-
-def _dcm(quat) -> np.ndarray:
-    from morphgym.dynamics.eom import quat_to_dcm
-
-    return quat_to_dcm(np.asarray(quat, float))
 
 
 __all__ = ["MorphingGullWingEnv", "REWARD_TERMS", "set_wind"]

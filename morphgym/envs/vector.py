@@ -303,7 +303,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         truncs = np.empty(N, dtype=bool)
         ended = np.empty(N, dtype=bool)  # kept as the next step's autoreset rows
         peak_before, intol_before, t_prev = self._PEAK_B, self._INTOL_B, self._T_B
-        n_ended = K.batch_books(
+        K.batch_books(
             run, OI, OF, self._AUX, self._KK, self._T, self._PEAK, self._INTOL, self._elapsed,
             self._envs[0].max_steps, self.max_episode_steps, rewards, terms, truncs, ended,
             t_prev, peak_before, intol_before,
@@ -316,7 +316,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         special: dict = {}  # env -> its row of the vector info (as gymnasium adds it)
         own: dict = {}  # env -> its own info (env_infos: the step's, or the reset's)
         self._stale = True  # the sub-envs' scalars: synced when asked for (envs)
-        for i in np.flatnonzero(ended).tolist() if n_ended else ():
+        for i in np.flatnonzero(ended).tolist():
             e = self._envs[i]
             e._t = float(t_prev[i])
             status = "ok" if OI[i, 1] == 0 else e._step_outcome(
