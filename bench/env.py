@@ -9,8 +9,8 @@ inside them, run in R rounds taken in turn (5 by default, N / R steps each): one
 the batched env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``, N = 64:
 ``batched_steps_per_s``), the same with ``step_diagnostics=True``
 (``batched_diagnostics_steps_per_s``) and gymnasium's Pendulum-v1 as a yardstick. Each
-figure is its median round, with the slowest and fastest round and all steps over all the time
-beside it. The single env with exact lattice bases instead of the table
+figure is its median round, with the slowest and fastest round and all steps over all
+the time beside it. The single env with exact lattice bases instead of the table
 (``exact_steps_per_s``) is timed first. A second run of one env then reports the
 share of the step spent in the physics call (with the default tabulated aero, the
 env's one compiled call per step: commands, actuators, RK4, diagnostics, observation,
@@ -111,14 +111,13 @@ def _summary(rounds: list[tuple[int, float, float]]) -> dict:
 def interleaved(steps: int, seed: int, rounds: int) -> dict:
     """The headline figures: one env and the batched env (N = 64), each at default
     settings and with ``step_diagnostics=True``, and Pendulum-v1, each run in ``rounds``
-    rounds taken in turn,
-    with nothing timed inside a round's loop. Each figure is its median round: on a
-    shared machine the speed drifts by up to 2x from one second to the next, and
-    rounds in turn put every figure through the same drift. Envs persist across
-    rounds (episodes continue and restart as they end)."""
+    rounds taken in turn, with nothing timed inside a round's loop. Each figure is its
+    median round: on a shared machine the speed drifts by up to 2x from one second to
+    the next, and rounds in turn put every figure through the same drift. Envs persist
+    across rounds (episodes continue and restart as they end)."""
     per = max(1, steps // rounds)
     env, rng = _warm_env(seed)
-    env_nd, rng_nd = _warm_env(seed, step_diagnostics=True)
+    env_d, rng_d = _warm_env(seed, step_diagnostics=True)
     venvs, vrngs = [], []
     for diag in (False, True):
         venv = gym.make_vec("MorphingGullWing-v0", num_envs=64, step_diagnostics=diag,
@@ -141,7 +140,7 @@ def interleaved(steps: int, seed: int, rounds: int) -> dict:
         w, c, r = _random_steps(env, rng, per)
         out["default"].append((per, w, c))
         resets["default"] += r
-        w, c, r = _random_steps(env_nd, rng_nd, per)
+        w, c, r = _random_steps(env_d, rng_d, per)
         out["diagnostics"].append((per, w, c))
         resets["diagnostics"] += r
         for key, venv, vrng in zip(("batched_64", "batched_64_diagnostics"), venvs, vrngs,
@@ -156,7 +155,7 @@ def interleaved(steps: int, seed: int, rounds: int) -> dict:
             if te or tr:
                 pend.reset()
         out["pendulum"].append((4 * per, time.perf_counter() - t0, time.process_time() - c0))
-    for e in (env, env_nd, *venvs, pend):
+    for e in (env, env_d, *venvs, pend):
         e.close()
     res = {k: _summary(v) for k, v in out.items()}
     for k, r in resets.items():
