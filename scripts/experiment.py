@@ -168,7 +168,7 @@ def main(argv=None) -> int:
             ap.error(f"--rows {r!r}: allowed: {', '.join(CLASSICAL + tuple(RL))}")
     if a.episodes < 1:
         ap.error(f"--episodes {a.episodes}: must be >= 1")
-    from eval import clean, evaluate
+    from agents.evaluation import clean, evaluate
 
     os.makedirs(a.out, exist_ok=True)
     table = []

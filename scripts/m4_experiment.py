@@ -61,7 +61,7 @@ def cell(row, model, aircraft, episodes, seed, models):
     import gymnasium as gym
 
     import morphgym  # noqa: F401
-    from eval import run_episodes
+    from agents.evaluation import run_episodes
 
     env = gym.make(ENV_ID, actuation="antisymmetric", model=model, aircraft=aircraft,
                    step_diagnostics=True)  # fmt: skip
@@ -220,7 +220,7 @@ def main(argv=None) -> int:
                 print(f"{ac} {r} {m}: strict {c['strict_success_rate']:.0%}, adverse roll "
                       f"{c['adverse_roll_deg']:.2f} deg ({time.time() - t0:.0f} s)",
                       flush=True)  # fmt: skip
-    from eval import clean
+    from agents.evaluation import clean
 
     cmd = "python scripts/m4_experiment.py " + " ".join(argv if argv is not None else sys.argv[1:])
     with open(os.path.join(a.out, "m4_experiment.json"), "w") as f:

@@ -41,8 +41,8 @@ CONDITIONS = {
 
 
 def main(argv=None) -> int:
+    from agents.evaluation import clean, evaluate
     from agents.metrics import SEED_SETS
-    from eval import clean, evaluate
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--layout", default="antisymmetric", choices=("antisymmetric", "independent"))
