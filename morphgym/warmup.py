@@ -1,7 +1,7 @@
 """Compile morphgym's numba kernels ahead of use: ``python -m morphgym.warmup``.
 
 The kernels are ``@njit(cache=True)``: the first process on a machine (or after
-the code changed) compiles them, which takes a minute or so, and every later
+the code changed) compiles them, which takes minutes, and every later
 process loads them from numba's cache in about a second. :func:`ensure_compiled`
 (called when an environment is built) does that first compile with a one-line
 notice and its progress, and holds a file lock while it does, so that workers
@@ -12,6 +12,10 @@ modification times, which is also what numba's cache checks). A damaged cache fi
 (truncated, random bytes: numba itself would stop on it with a pickle error) is
 found when a process first checks the stamp, and the kernels are recompiled with a
 one-line notice naming it (:func:`damaged_cache_files`).
+
+The warm-up compiles by calling the kernels, on the bundled aircraft and on arrays of
+the env's shapes and dtypes (:func:`_env_parts`): it builds no env, so the env's module
+and this one do not import each other's.
 """
 
 from __future__ import annotations
@@ -218,8 +222,53 @@ def _file_lock(path: Path):
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
+def _env_parts(actuation: str = "independent", trim_gull_deg=None):
+    """What the env's compiled step is called with, made without an env: the bundled
+    aircraft, its trim and its Simulator on the env's default mesh, and the arrays of
+    one episode (the shapes and dtypes of the env's own, for one compile of each
+    kernel). Returns a dict of them."""
+    import numpy as np
+
+    import morphgym
+    from morphgym.dynamics.control_step import pack_step_model
+    from morphgym.envs import _kernels as K
+    from morphgym.envs.actions import ACTION_NAMES, MORPH, command_matrix
+    from morphgym.envs.episode import EpisodeRecord
+    from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile
+    from morphgym.envs.vehicle import env_trim, morph_levers
+
+    mesh, key = "coarse", ("name", "gull_wing")
+    ac = morphgym.load_aircraft("gull_wing")
+    tr = env_trim(ac, key, mesh, 90.0, trim_gull_deg, (90.0, 90.0))
+    sim = morphgym.Simulator(ac, integrator="rk4", dt=0.02, mesh=mesh, fast_aero="table")
+    stepper = sim.fast.stepper
+    sim.fast.set_envelope(sim.envelope)
+    n, na = ac.n_morph, len(ACTION_NAMES[actuation])
+    y = tr.state.vector().copy()
+    q_lo, q_hi = ac.q_lower.copy(), ac.q_upper.copy()
+    buf = np.empty(na + n + 1)
+    par = np.zeros(K.N_PAR)
+    par[K.P_VREF], par[K.P_HREF], par[K.P_TMAX] = 90.0, -y[2], ac.propulsion.thrust_max
+    par[K.P_ALTBAND] = par[K.P_VBAND] = par[K.P_MAXROLL] = par[K.P_MAXPITCH] = 100.0
+    par[K.P_MAXRATIO] = np.inf
+    return {
+        "sim": sim, "stepper": stepper, "packed": pack_step_model(stepper), "n": n, "na": na,
+        "y": y, "q_trim": tr.state.q_cmd.copy(), "thr_trim": float(tr.state.throttle),
+        "B": command_matrix(actuation, [ac.morph_names.index(m) for m in MORPH], n),
+        "q_lo": q_lo, "q_hi": q_hi, "q_mid": 0.5 * (q_lo + q_hi), "q_half": 0.5 * (q_hi - q_lo),
+        "lever": morph_levers(ac, key, mesh), "tmax": float(ac.propulsion.thrust_max),
+        "prev": np.zeros(na), "a": buf[:na], "cmd": buf[na:], "par": par,
+        "prf": HeadingProfile(0.0, 0.5, 0.1, 0.05, 1.0).params, "wind": np.zeros(3),
+        "obs": np.zeros(K.N_FLIGHT + 2 * n + 1 + na, np.float32), "aux": np.zeros(len(K.AUX)),
+        "terms": np.zeros(len(REWARD_TERMS)), "diag": np.zeros((10, 3)),
+        "rec": EpisodeRecord(4, y.shape[0], n).arrays,
+    }  # fmt: skip
+
+
 def _stages():
-    """The work that compiles every kernel the environment and the simulator use."""
+    """The work that compiles every kernel the environment and the simulator use, by
+    calling them (the env's and the batched env's kernels on arrays of their shapes and
+    dtypes: tests/env/test_warmup_cli.py checks that an env then compiles nothing)."""
 
     def tunnel():
         import morphgym
@@ -234,57 +283,104 @@ def _stages():
         morphgym.trim(ac, 90.0, mesh="coarse")
 
     def env():
+        # the env's reset (start state, observation) and its step: fused in one call,
+        # or as separate calls (turbulence), on both action layouts
         import numpy as np
 
-        from morphgym.envs.gull_wing import MorphingGullWingEnv
+        from morphgym.envs import _kernels as K
+        from morphgym.envs.actions import THROTTLE_SCALE
 
-        for kw in ({}, {"task": "hold", "actuation": "antisymmetric"}):
-            e = MorphingGullWingEnv(**kw)
-            e.reset(seed=0)
-            rng = np.random.default_rng(0)
-            for k in range(6):
-                a = (
-                    np.zeros(e.action_space.shape)
-                    if k < 2
-                    else rng.uniform(-0.3, 0.3, 5)[: e.action_space.shape[0]]
-                )
-                _, _, term, trunc, _ = e.step(a.astype(np.float32))
-                if term or trunc:
-                    e.reset()
+        for actuation, gull in (("independent", None), ("antisymmetric", 0.0)):
+            p = _env_parts(actuation, gull)
+            n, y, stp = p["n"], p["y"], p["stepper"]
+            K.observe_into(y, n, 90.0, -y[2], 0.0, 0.0, p["wind"], p["q_mid"], p["q_half"],
+                           p["lever"], p["tmax"], p["prev"], p["obs"], p["aux"])  # fmt: skip
+            a_in = np.full(p["na"], 0.1)
+            for diag_on in (False, True):
+                da_sq = K.command_into(a_in, p["q_trim"], p["B"], p["q_lo"], p["q_hi"],
+                                       p["thr_trim"], THROTTLE_SCALE, p["prev"], p["a"],
+                                       p["cmd"])  # fmt: skip
+                stp.step_diag(y, p["cmd"][:n], p["cmd"][n], 1, p["diag"], diag_on)
+                p["par"][K.P_DASQ] = da_sq
+                K.post_step_into(y, n, p["par"], p["wind"], p["q_mid"], p["q_half"],
+                                 p["lever"], p["a"], p["obs"], p["aux"], p["terms"])  # fmt: skip
+            F, Ix, U8, T32, meta, S = p["packed"]
+            for k in (1, 2):
+                K.fused_step_packed(
+                    a_in, p["q_trim"], p["B"], p["q_lo"], p["q_hi"], p["thr_trim"],
+                    THROTTLE_SCALE, p["prev"], p["a"], p["cmd"], y, 0.02 * (k - 1), 0.0,
+                    p["prf"], 0.02, stp.h, 1, F, Ix, U8, T32, meta, S, k == 2, p["diag"],
+                    p["par"], p["wind"], p["q_mid"], p["q_half"], p["lever"], p["obs"],
+                    p["aux"], p["terms"], p["rec"], k,
+                )  # fmt: skip
 
     def batched():
-        # the batched env's numba-parallel step is a kernel of its own (~40 s to compile):
-        # without this stage a first make_vec(..., "vector_entry_point") would compile it
-        # silently at its first step (the diagnostics flag is an argument, not a type:
+        # the batched env's numba-parallel step is a kernel of its own (~40 s to compile),
+        # and its bookkeeping two more (the diagnostics flag is an argument, not a type:
         # one setting compiles both)
         import numpy as np
 
-        from morphgym.envs.vector import MorphingGullWingVectorEnv
+        from morphgym.dynamics.control_step import BatchTableStepper
+        from morphgym.envs import _kernels as K
+        from morphgym.envs.actions import THROTTLE_SCALE
 
-        rng = np.random.default_rng(0)
-        v = MorphingGullWingVectorEnv(num_envs=2, step_diagnostics=True)
-        v.reset(seed=0)
-        for _ in range(3):
-            v.step(rng.uniform(-0.3, 0.3, (2, 5)).astype(np.float32))
-        v.close()
+        p = _env_parts()
+        N, n, na, ny, cap = 2, p["n"], p["na"], p["y"].shape[0], 4
+        s = BatchTableStepper(p["sim"], N, p["sim"].fast.table, mesh="coarse")
+        one, fp = s.single, s.single.fp
+
+        def rows(*shape, dtype=float):
+            return np.zeros((N, *shape), dtype)
+
+        Y, CMD, T, T0, PRF, PAR = rows(ny), rows(n + 1), rows(), rows(), rows(8), rows(K.N_PAR)
+        Y[:], PAR[:], PRF[:] = p["y"], p["par"], p["prf"]
+        QT, THT, PREV, AC, D = rows(n), rows(), rows(na), rows(na), rows(10, 3)
+        QT[:], THT[:] = p["q_trim"], p["thr_trim"]
+        OBS = rows(p["obs"].shape[0], dtype=np.float32)
+        AUX, TERMS = rows(len(K.AUX)), rows(p["terms"].shape[0])
+        RY, RQC, RTHR, RW, RT = rows(cap, ny), rows(cap, n), rows(cap), rows(cap, 3), rows(cap)
+        KK, OI, OF = rows(dtype=np.int64), rows(4, dtype=np.int64), rows(4)
+        run = np.ones(N, dtype=bool)
+        K.fused_steps_batch(
+            run, np.full((N, na), 0.1), QT, p["B"], p["q_lo"], p["q_hi"], THT, THROTTLE_SCALE,
+            PREV, AC, CMD, Y, T, T0, PRF, 0.02, one.h, 1, fp.act, fp.thrust, fp.mass, one.tab,
+            one.rho, one.aero[3], True, fp.env, fp.envl, s.B, True, D, PAR, p["wind"],
+            p["q_mid"], p["q_half"], p["lever"], OBS, AUX, TERMS, RY, RQC, RTHR, RW, RT,
+            KK + 1, OI, OF,
+        )  # fmt: skip
+        flags = [np.zeros(N, dtype=bool) for _ in range(3)]
+        PEAK, INTOL, elapsed = rows(), rows(dtype=np.int64), rows(dtype=np.int64)
+        K.batch_books(run, OI, OF, AUX, KK, T, PEAK, INTOL, elapsed, 1500, 1500, rows(),
+                      *flags, rows(), rows(), rows(dtype=np.int64))  # fmt: skip
+        from morphgym.envs.episode import INFO_FROM_AUX, STEP_INFO_FLOATS
+
+        aux_rows = np.array([STEP_INFO_FLOATS.index(k) for k in INFO_FROM_AUX])
+        aux_cols = np.array([K.AUX.index(k) for k in INFO_FROM_AUX])
+        S = np.empty((len(STEP_INFO_FLOATS) + TERMS.shape[1], N))
+        K.vector_info_rows(run, T, T0, OF, PAR, AUX, TERMS, PEAK, CMD, p["wind"], D,
+                           aux_rows, aux_cols, True, S, np.empty_like(CMD), np.empty((N, 3)),
+                           np.empty((10, N, 3)))  # fmt: skip
 
     def exact():
+        # RK-Merson, and the env's aero="exact" path (lattice bases at knots along the
+        # moving shape) with its diagnostics
         import numpy as np
 
         import morphgym
-        from morphgym.envs.gull_wing import MorphingGullWingEnv
 
         ac = morphgym.load_aircraft("gull_wing")
         tr = morphgym.trim(ac, 90.0, mesh="coarse")
-        sim = morphgym.Simulator(ac, mesh="coarse", integrator="rkm")
         cmd = dict(tr.commands, gull_left=tr.commands["gull_left"] - 0.1)
+        sim = morphgym.Simulator(ac, mesh="coarse", integrator="rkm")
         sim.step(tr.state, cmd, 0.02)
-        # the env's aero="exact" path (lattice bases at knots along the moving shape)
-        e = MorphingGullWingEnv(aero="exact", step_diagnostics=True)
-        e.reset(seed=0)
+        sim = morphgym.Simulator(ac, integrator="rk4", mesh="coarse", dt=0.02, fast_aero="exact")
+        st = tr.state
+        n = ac.n_morph
         rng = np.random.default_rng(0)
-        for _ in range(3):
-            e.step(rng.uniform(-0.3, 0.3, 5).astype(np.float32))
+        for _ in range(3):  # the env's commands: an array (morph..., throttle), moving
+            c = np.append(tr.state.q_cmd + rng.uniform(-0.3, 0.3, n), tr.state.throttle)
+            st = sim.step(st, c, 0.02)
+            sim.fast.diagnostics(st.vector(), c[:n], float(c[n]))  # step_diagnostics=True
 
     return [("lattice", tunnel), ("trim", trim), ("environment", env), ("batched env", batched),
             ("exact path", exact)]  # fmt: skip

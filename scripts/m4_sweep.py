@@ -58,11 +58,12 @@ QS_LIMIT = 0.1  # morph-velocity ratio beyond which the quasi-steady lattice is 
 
 def aircraft(name: str, actuators: str):
     import morphgym
-    from morphgym.envs.gull_wing import _rate_limited_aircraft, _rate_limits
+    from morphgym.envs.config import check_rate_limits
+    from morphgym.envs.vehicle import rate_limited_aircraft
 
     ac = morphgym.load_aircraft(name)
     if actuators == "v1":
-        ac = _rate_limited_aircraft(ac, _rate_limits(V1_RATES_DEG_S))
+        ac = rate_limited_aircraft(ac, check_rate_limits(V1_RATES_DEG_S))
     return ac
 
 

@@ -1,9 +1,16 @@
-"""MorphingGullWing-v0: the Gymnasium environment (README, "The environment")."""
+"""MorphingGullWing-v0: the Gymnasium environment (README, "The environment").
+
+The env's pieces, one module each: its keywords and their checks
+(:mod:`morphgym.envs.config`), its actions (:mod:`morphgym.envs.actions`), its aircraft,
+trims and wind (:mod:`morphgym.envs.vehicle`), the episode's record, info and termination
+text (:mod:`morphgym.envs.episode`), the task's reference and reward terms
+(:mod:`morphgym.envs.tasks`, compiled in :mod:`morphgym.envs._kernels`) and the success
+criterion (:mod:`morphgym.envs.quality`). This module ties them to the physics.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -12,235 +19,41 @@ from gymnasium import spaces
 from morphgym.aero.tunnel import body_velocity
 from morphgym.dynamics.eom import euler_to_quat, quat_to_dcm
 from morphgym.envs import _kernels as K
-from morphgym.envs.quality import SuccessCriterion, is_success, window_checks
-from morphgym.envs.tasks import (
-    REWARD_TERMS,
-    HeadingProfile,
-    check_weights,
+from morphgym.envs.actions import (
+    MORPH,
+    THROTTLE_SCALE,
+    action_array,
+    command_matrix,
+    raise_non_finite,
+    rate_to_absolute,
 )
-from morphgym.envs.turbulence import DrydenTurbulence, low_altitude_params, w20_of
+from morphgym.envs.config import ENV_ATTRIBUTES, EnvConfig, check_number
+from morphgym.envs.episode import (
+    DIAG_KEYS,
+    EpisodeCounters,
+    EpisodeRecord,
+    StepArrays,
+    StepConstants,
+    episode_success,
+    reset_info,
+    step_info,
+    termination_of,
+)
+from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile
+from morphgym.envs.turbulence import DrydenTurbulence, low_altitude_params
+from morphgym.envs.vehicle import (
+    env_trim,
+    load_env_aircraft,
+    morph_levers,
+    scaled_aircraft,
+    set_wind,
+    trim_speed,
+)
 
-MODELS = ("full", "inertia_only", "rigid")
-ACTUATIONS = ("independent", "antisymmetric")
-TASKS = ("turn", "hold")
-INTEGRATORS = ("rk4", "rkm")
-AEROS = ("table", "exact")
-OBSERVATIONS = ("box", "dict")
-MORPH = ("gull_left", "gull_right", "ruddervon_left", "ruddervon_right")
-MAX_RK4_STEP_S = 0.02  # the default substeps: RK4 steps of at most this (s)
-ACTION_NAMES = {
-    "independent": ("gull_left", "gull_right", "ruddervon_left", "ruddervon_right", "throttle"),
-    "antisymmetric": ("gull_antisymmetric", "gull_symmetric", "ruddervon_symmetric", "throttle"),
-}
-# action scaling about the trim: command = trim + SCALE * action (rad; throttle: fraction)
-GULL_SCALE = 1.0  # rad per unit action
-RUDDERVON_SCALE = 0.4  # rad per unit action
-THROTTLE_SCALE = 1.0  # throttle fraction per unit action
-TRIM_SPEED_STEP = 1.0  # m/s: trims are computed (and cached) on this airspeed grid
 RESET_OPTIONS = ("heading_change_deg", "initial_state", "turbulence_seed")
 # uniform half-widths of the start perturbations at perturbation_scale = 1
 PERTURB = {"airspeed": 1.0, "alpha_deg": 0.5, "beta_deg": 0.5, "roll_deg": 2.0,
            "pitch_deg": 1.0, "rate": 0.02}  # fmt: skip
-
-_TRIMS: dict = {}  # (aircraft key, mesh, airspeed) -> TrimResult
-_TRIM_SIMS: dict = {}  # (aircraft key, mesh) -> Simulator used for trimming
-_LEVERS: dict = {}  # (aircraft key, mesh) -> (n,) m per rad
-
-
-def _num(name, v, lo=-math.inf, hi=math.inf, lo_open=False, unit=""):
-    ok = isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
-    if ok:
-        v = float(v)
-        ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
-    if not ok:
-        a = "(" if lo_open else "["
-        raise ValueError(f"{name}={v!r}: must be a finite number in {a}{lo}, {hi}] {unit}")
-    return v
-
-
-def _range(name, v, lo, hi, unit="", positive=False):
-    """A (low, high) pair inside [lo, hi]; a single number means (v, v)."""
-    if isinstance(v, int | float) and not isinstance(v, bool):
-        v = (v, v)
-    if not isinstance(v, tuple | list) or len(v) != 2:
-        raise ValueError(f"{name}={v!r}: expected (low, high) in [{lo}, {hi}] {unit}")
-    a = _num(f"{name}[0]", v[0], lo, hi, lo_open=positive, unit=unit)
-    b = _num(f"{name}[1]", v[1], lo, hi, lo_open=positive, unit=unit)
-    if b < a:
-        raise ValueError(f"{name}={v!r}: low > high")
-    return (a, b)
-
-
-def _choice(name, v, allowed):
-    if v not in allowed:
-        raise ValueError(f"{name}={v!r}; allowed: {', '.join(map(repr, allowed))}")
-    return v
-
-
-def set_wind(sim, wind_e) -> None:
-    """Give ``sim`` the wind ``wind_e`` (NED, m/s) for its next calls.
-
-    The simulator reads the wind from three places (its config for the envelope
-    checks, the exact right-hand side, the compiled path's environment tuple);
-    tests/env/test_env_physics.py checks that a step after this equals a step of a
-    Simulator built with that wind, bit for bit.
-    """
-    w = np.asarray(wind_e, float)
-    sim.config.wind_e = (float(w[0]), float(w[1]), float(w[2]))
-    sim.eom.wind_e[:] = w
-    if sim.fast is not None:
-        sim.fast.env[1][:] = w
-
-
-def _scaled_aircraft(ac, mass_scale: float, inertia_scale: float):
-    """The aircraft with every part's mass scaled by mass_scale (CM unchanged) and every
-    part's inertia about its own CM by mass_scale * inertia_scale."""
-    from morphgym.aircraft import Aircraft
-
-    parts = tuple(
-        replace(
-            m,
-            mass=m.mass * mass_scale,
-            inertia_b=tuple(
-                tuple(x * mass_scale * inertia_scale for x in row) for row in m.inertia_b
-            ),
-        )
-        for m in ac.masses
-    )
-    return Aircraft(
-        ac.name, ac.reference, ac.morph_vars, ac.joints, ac.planforms, parts, ac.propulsion,
-        ac.moment_ref_b, ac.mesh_presets,
-    )  # fmt: skip
-
-
-def _levers(ac, key, mesh) -> np.ndarray:
-    """Per morph variable, the largest speed (m/s) of a panel corner per rad/s of its rate,
-    over the reference, flat and both extreme shapes (finite differences of the pose)."""
-    k = (key, mesh)
-    if k in _LEVERS:
-        return _LEVERS[k]
-    from morphgym.geometry.kinematics import transform_points
-
-    ps = ac.panels(mesh)
-    X0 = ps.corners.reshape(-1, 3)
-    body = np.repeat(ps.body, 4)
-    tree = ac.joint_tree()
-    n = ac.n_morph
-
-    def pose(q):
-        tree.pose(q)
-        X = np.empty_like(X0)
-        transform_points(X0, body, tree.R, tree.t, X)
-        return X
-
-    lever = np.zeros(n)
-    h = 1e-6
-    shapes = [ac.q_reference, np.zeros(n), ac.q_lower, ac.q_upper]
-    for q0 in shapes:
-        base = np.clip(q0, ac.q_lower + h, ac.q_upper - h)
-        X = pose(base)
-        for i in range(n):
-            qq = base.copy()
-            qq[i] += h
-            d = np.linalg.norm(pose(qq) - X, axis=1).max() / h
-            lever[i] = max(lever[i], d)
-    _LEVERS[k] = lever
-    return lever
-
-
-def _rate_limits(v):
-    """``actuator_rate_limit_deg_s``: None (the aircraft file's), or (gull, ruddervon) deg/s
-    -> None or a dict morph name -> rad/s."""
-    if v is None:
-        return None
-    if not isinstance(v, tuple | list) or len(v) != 2:
-        raise ValueError(
-            f"actuator_rate_limit_deg_s={v!r}: expected None or (gull, ruddervon) in "
-            "(0, 10000] deg/s"
-        )
-    g = _num("actuator_rate_limit_deg_s[0]", v[0], 0.0, 1e4, True, "deg/s")
-    r = _num("actuator_rate_limit_deg_s[1]", v[1], 0.0, 1e4, True, "deg/s")
-    g, r = math.radians(g), math.radians(r)
-    return {"gull_left": g, "gull_right": g, "ruddervon_left": r, "ruddervon_right": r}
-
-
-def _rate_limited_aircraft(ac, limits: dict):
-    """The aircraft with the morph variables of ``limits`` given those rate limits."""
-    from morphgym.aircraft import Aircraft
-
-    mv = tuple(
-        replace(v, rate_limit=limits[v.name]) if v.name in limits else v for v in ac.morph_vars
-    )
-    return Aircraft(
-        ac.name, ac.reference, mv, ac.joints, ac.planforms, ac.masses, ac.propulsion,
-        ac.moment_ref_b, ac.mesh_presets,
-    )  # fmt: skip
-
-
-ACTION_MODES = ("absolute", "rate")
-# action_mode="rate": the default command rate of a unit action, in action units per second
-# per channel kind (gull channels 0.5 rad/s = 28.6 deg/s; ruddervons 0.5 x 0.4 rad/s =
-# 11.5 deg/s; throttle 0.5 per s)
-DEFAULT_ACTION_RATE = {"gull": 0.5, "ruddervon": 0.5, "throttle": 0.5}
-
-
-def _action_rates(v, mode, names) -> np.ndarray | None:
-    """``action_rate``: None (the defaults of DEFAULT_ACTION_RATE), one number or one per
-    action channel (action units per second at a unit action); only with
-    ``action_mode="rate"``."""
-    if mode != "rate":
-        if v is not None:
-            raise ValueError(f"action_rate={v!r}: only with action_mode='rate'; allowed: None")
-        return None
-    if v is None:
-        kind = [("gull" if "gull" in m else "ruddervon" if "ruddervon" in m else "throttle")
-                for m in names]  # fmt: skip
-        return np.array([DEFAULT_ACTION_RATE[k] for k in kind])
-    if isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool):
-        v = [v] * len(names)
-    if not isinstance(v, tuple | list | np.ndarray) or len(v) != len(names):
-        raise ValueError(
-            f"action_rate={v!r}: expected None, a number or {len(names)} numbers in (0, 100] "
-            f"per second ({', '.join(names)})"
-        )
-    return np.array([_num(f"action_rate[{i}]", x, 0.0, 100.0, True, "per s")
-                     for i, x in enumerate(v)])  # fmt: skip
-
-
-def rate_to_absolute(prev, rate, step, q_trim, B, P, lo, hi, thr_trim, thr_scale):
-    """``action_mode="rate"``: the absolute actions (rows) that the rate actions ``rate``
-    (rows, clipped to [-1, 1]) give from the previous absolute actions ``prev`` (rows):
-    ``u = clip(prev + step * rate, -1, 1)`` (``step``: the action units moved per control
-    step at a unit rate, per channel), then kept within the hinge limits and the
-    throttle's [0, 1] (the commands ``q_trim + B u[:-1]`` clipped to ``[lo, hi]`` and
-    mapped back through ``P``, the pseudo-inverse of B, on the rows that clipped), so
-    that the integrated command never winds up past a stop.
-
-    Elementwise arithmetic only, column by column, so that a row gives the same bits
-    alone (the single env) as in a batch (the batched env). q_trim (rows, n) and
-    thr_trim (rows,) are per row."""
-    r = np.clip(rate, -1.0, 1.0)
-    u = np.clip(prev + step * r, -1.0, 1.0)
-    n, m = B.shape  # morph variables, morph channels
-    c = np.empty((u.shape[0], n))
-    for i in range(n):
-        ci = q_trim[:, i].copy()
-        for j in range(m):
-            if B[i, j] != 0.0:
-                ci += B[i, j] * u[:, j]
-        c[:, i] = ci
-    cc = np.clip(c, lo, hi)
-    clipped = (cc != c).any(axis=1)
-    if clipped.any():
-        for j in range(m):
-            uj = np.zeros(u.shape[0])
-            for i in range(n):
-                if P[j, i] != 0.0:
-                    uj += P[j, i] * (cc[:, i] - q_trim[:, i])
-            u[:, j] = np.where(clipped, np.clip(uj, -1.0, 1.0), u[:, j])
-    # throttle = thr_trim + thr_scale u[-1] within [0, 1]
-    u[:, m] = np.clip(u[:, m], -thr_trim / thr_scale, (1.0 - thr_trim) / thr_scale)
-    return u
 
 
 class MorphingGullWingEnv(gym.Env):
@@ -521,198 +334,54 @@ class MorphingGullWingEnv(gym.Env):
     ):
         from morphgym.warmup import ensure_compiled
 
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r}; allowed: None, 'human', 'rgb_array'")
-        self.render_mode = render_mode
-        self.model = _choice("model", model, MODELS)
-        self.actuation = _choice("actuation", actuation, ACTUATIONS)
-        # The antisymmetric layout flies about the flat wing, as the paper's antisymmetric
-        # turn does: only there does a positive antisymmetric command turn the aircraft
-        # right (first rolling left, the adverse M4 roll). About the seagull trim (~34 deg)
-        # the same command flattens the right wing, whose added lift rolls the aircraft left.
-        if isinstance(trim_gull_deg, str) and trim_gull_deg == "auto":
-            trim_gull_deg = 0.0 if self.actuation == "antisymmetric" else None
-        if trim_gull_deg is not None:
-            trim_gull_deg = _num("trim_gull_deg", trim_gull_deg, -35.0, 45.0, unit="deg")
-        self.trim_gull_deg = trim_gull_deg
-        self.task = _choice("task", task, TASKS)
-        self.integrator = _choice("integrator", integrator, INTEGRATORS)
-        self.aero = _choice("aero", aero, AEROS)
-        self.observation = _choice("observation", observation, OBSERVATIONS)
-        self.rtol = _num("rtol", rtol, 0.0, 1e-2, lo_open=True)
-        self.control_hz = _num("control_hz", control_hz, 1.0, 1000.0, unit="Hz")
-        self.dt = 1.0 / self.control_hz
-        if substeps is None:
-            # the fewest RK4 steps of at most MAX_RK4_STEP_S (README: their measured error)
-            substeps = max(1, math.ceil(round(self.dt / MAX_RK4_STEP_S, 9)))
-        if not isinstance(substeps, int | np.integer) or isinstance(substeps, bool):
-            raise ValueError(f"substeps={substeps!r}: must be an integer in [1, 100] or None")
-        self.substeps = int(_num("substeps", substeps, 1, 100))
-        self.episode_s = _num("episode_s", episode_s, 0.0, 3600.0, lo_open=True, unit="s")
-        self.max_steps = max(1, int(round(self.episode_s * self.control_hz)))
-        self.heading_change = _range("heading_change_deg", heading_change_deg, 0.0, 180.0, "deg")
-        self.turn_rate = math.radians(
-            _num("turn_rate_deg_s", turn_rate_deg_s, 0.0, 30.0, lo_open=True, unit="deg/s")
-        )
-        self.turn_accel = math.radians(
-            _num("turn_accel_deg_s2", turn_accel_deg_s2, 0.0, 100.0, lo_open=True, unit="deg/s^2")
-        )
-        self.turn_start = _num("turn_start_s", turn_start_s, 0.0, 3600.0, unit="s")
-        self.airspeed_range = _range("airspeed_range", airspeed_range, 30.0, 200.0, "m/s")
-        self.altitude_range = _range("altitude_range", altitude_range, 10.0, 10000.0, "m")
-        self.perturbation_scale = _num("perturbation_scale", perturbation_scale, 0.0, 10.0)
-        self.actuator_omega = (
-            None
-            if actuator_omega is None
-            else _num("actuator_omega", actuator_omega, 0.0, 500.0, lo_open=True, unit="rad/s")
-        )
-        self.actuator_omega_range = (
-            None
-            if actuator_omega_range is None
-            else _range("actuator_omega_range", actuator_omega_range, 0.0, 500.0, "rad/s", True)
-        )
-        self.mass_scale_range = (
-            None
-            if mass_scale_range is None
-            else _range("mass_scale_range", mass_scale_range, 0.5, 2.0)
-        )
-        self.inertia_scale_range = (
-            None
-            if inertia_scale_range is None
-            else _range("inertia_scale_range", inertia_scale_range, 0.5, 2.0)
-        )
-        w = (
-            np.asarray(wind_e, dtype=float)
-            if isinstance(wind_e, tuple | list | np.ndarray)
-            else None
-        )
-        if w is None or w.shape != (3,) or not np.all(np.isfinite(w)) or np.abs(w).max() > 50:
-            raise ValueError(f"wind_e={wind_e!r}: expected 3 finite numbers (NED, m/s), |w| <= 50")
-        self.wind_e = w
-        if turbulence == "task":
-            turbulence = "moderate" if self.task == "hold" else "none"
-        if turbulence is None:
-            turbulence = "none"
-        self.w20 = w20_of(turbulence)
-        self.turbulence = turbulence
-        self.sensor_noise = _num("sensor_noise", sensor_noise, 0.0, 10.0)
-        self.weights = check_weights(reward_weights)
-        if not isinstance(step_diagnostics, bool):
-            raise ValueError(f"step_diagnostics={step_diagnostics!r}: expected True or False")
-        self.step_diagnostics = step_diagnostics
-        self.max_morph_velocity_ratio = (
-            None
-            if max_morph_velocity_ratio is None
-            else _num("max_morph_velocity_ratio", max_morph_velocity_ratio, 0.0, 10.0, True)
-        )
-        self.altitude_band = _num("altitude_band_m", altitude_band_m, 0.0, 1e4, True, "m")
-        self.airspeed_band = _num("airspeed_band", airspeed_band, 0.0, 200.0, True, "m/s")
-        self.max_roll = math.radians(_num("max_roll_deg", max_roll_deg, 0.0, 180.0, True, "deg"))
-        self.max_pitch = math.radians(_num("max_pitch_deg", max_pitch_deg, 0.0, 90.0, True, "deg"))
-        self.success_heading_tol = math.radians(
-            _num("success_heading_tol_deg", success_heading_tol_deg, 0.0, 180.0, True, "deg")
-        )
-        self.success_altitude_tol = _num(
-            "success_altitude_tol_m", success_altitude_tol_m, 0.0, 1e4, True, "m"
-        )
-        self.success_hold_s = _num("success_hold_s", success_hold_s, 0.0, self.episode_s, unit="s")
-        roll_tol = (
-            None
-            if success_roll_p2p_deg is None
-            else _num("success_roll_p2p_deg", success_roll_p2p_deg, 0.0, 180.0, True, "deg")
-        )
-        rate_tol = (
-            None
-            if success_cmd_rate_deg_s is None
-            else _num("success_cmd_rate_deg_s", success_cmd_rate_deg_s, 0.0, 1e5, True, "deg/s")
-        )
-        if not isinstance(success_no_stop_contact, bool):
-            raise ValueError(
-                f"success_no_stop_contact={success_no_stop_contact!r}: expected True or False"
-            )
-        self.criterion = SuccessCriterion(
-            heading_tol=self.success_heading_tol,
-            altitude_tol=self.success_altitude_tol,
-            hold_s=self.success_hold_s,
-            roll_p2p=None if roll_tol is None else math.radians(roll_tol),
-            cmd_rate=None if rate_tol is None else math.radians(rate_tol),
-            no_stop_contact=success_no_stop_contact,
-        )
-        self.actuator_rate_limit = _rate_limits(actuator_rate_limit_deg_s)
-        if self.task == "turn":
-            t_turn = self.turn_start + HeadingProfile.duration_of(
-                math.radians(self.heading_change[1]), self.turn_rate, self.turn_accel
-            )
-            if t_turn + self.success_hold_s > self.episode_s + 1e-9:
-                raise ValueError(
-                    f"heading_change_deg={heading_change_deg!r}: the largest turn ends at "
-                    f"{t_turn:.2f} s (turn_start_s + profile at turn_rate_deg_s="
-                    f"{turn_rate_deg_s}, turn_accel_deg_s2={turn_accel_deg_s2}), leaving less "
-                    f"than success_hold_s={success_hold_s} s of the episode_s={episode_s} s"
-                )
+        # every keyword as the env's configuration (each checked: ValueError naming it)
+        cfg = self.config = EnvConfig(
+            render_mode=render_mode, aircraft=aircraft, model=model, actuation=actuation,
+            task=task, mesh=mesh, integrator=integrator, substeps=substeps, aero=aero,
+            rtol=rtol, control_hz=control_hz, episode_s=episode_s,
+            heading_change_deg=heading_change_deg, turn_rate_deg_s=turn_rate_deg_s,
+            turn_accel_deg_s2=turn_accel_deg_s2, turn_start_s=turn_start_s,
+            airspeed_range=airspeed_range, altitude_range=altitude_range,
+            perturbation_scale=perturbation_scale, actuator_omega=actuator_omega,
+            actuator_omega_range=actuator_omega_range, mass_scale_range=mass_scale_range,
+            inertia_scale_range=inertia_scale_range, wind_e=wind_e, turbulence=turbulence,
+            sensor_noise=sensor_noise, reward_weights=reward_weights, observation=observation,
+            step_diagnostics=step_diagnostics, max_morph_velocity_ratio=max_morph_velocity_ratio,
+            altitude_band_m=altitude_band_m, airspeed_band=airspeed_band,
+            max_roll_deg=max_roll_deg, max_pitch_deg=max_pitch_deg,
+            success_heading_tol_deg=success_heading_tol_deg,
+            success_altitude_tol_m=success_altitude_tol_m, success_hold_s=success_hold_s,
+            success_roll_p2p_deg=success_roll_p2p_deg,
+            success_cmd_rate_deg_s=success_cmd_rate_deg_s,
+            success_no_stop_contact=success_no_stop_contact,
+            actuator_rate_limit_deg_s=actuator_rate_limit_deg_s, trim_gull_deg=trim_gull_deg,
+            action_mode=action_mode, action_rate=action_rate,
+        )  # fmt: skip
+        for name in ENV_ATTRIBUTES:  # env.dt is env.config.dt, and so on
+            setattr(self, name, getattr(cfg, name))
 
         ensure_compiled()  # one-line notice while the kernels compile (first run only)
 
-        from morphgym.aircraft import Aircraft, load_aircraft
-
-        if isinstance(aircraft, str):
-            try:
-                self.ac = load_aircraft(aircraft)
-            except Exception as e:
-                raise ValueError(f"aircraft={aircraft!r}: {e}") from None
-            self._ac_key = ("name", aircraft)
-        elif isinstance(aircraft, Aircraft):
-            self.ac = aircraft
-            self._ac_key = ("id", id(aircraft))
-        else:
-            raise ValueError(f"aircraft={aircraft!r}: expected a bundled name or an Aircraft")
-        missing = [m for m in MORPH if m not in self.ac.morph_names]
-        if missing:
-            raise ValueError(f"aircraft={aircraft!r}: has no morph variable(s) {missing}")
-        if self.actuator_rate_limit is not None:
-            # the same geometry, trims and tables: only the actuators' |qdot| cap changes
-            self.ac = _rate_limited_aircraft(self.ac, self.actuator_rate_limit)
-        presets = tuple(self.ac.mesh_presets) + ("paper", "fine", "converged")
-        if isinstance(mesh, str) and mesh not in presets:
-            raise ValueError(f"mesh={mesh!r}; allowed: {', '.join(sorted(set(presets)))}")
+        self.ac, self._ac_key = load_env_aircraft(aircraft, mesh, self.actuator_rate_limit)
         self.mesh = mesh
-        self.n = self.ac.n_morph
+        self.n = n = self.ac.n_morph
         self._idx = np.array([self.ac.morph_names.index(m) for m in MORPH])
         self.tmax = float(self.ac.propulsion.thrust_max)
-        if not self.tmax > 0:
-            raise ValueError(f"aircraft={aircraft!r}: has no thrust (thrust_max = 0)")
         self.q_lo = self.ac.q_lower.copy()
         self.q_hi = self.ac.q_upper.copy()
         self._q_mid = 0.5 * (self.q_lo + self.q_hi)
         self._q_half = 0.5 * (self.q_hi - self.q_lo)
-        self._lever = _levers(self.ac, self._ac_key, mesh)
+        self._lever = morph_levers(self.ac, self._ac_key, mesh)
 
         # action -> command map: q_cmd = q_trim + B @ a[:-1], throttle = thr_trim + s a[-1]
-        names = ACTION_NAMES[self.actuation]
-        self.action_names = names
-        na = len(names)
-        B = np.zeros((self.n, na - 1))
-        iGL, iGR, iRL, iRR = self._idx
-        if self.actuation == "independent":
-            B[iGL, 0] = B[iGR, 1] = GULL_SCALE
-            B[iRL, 2] = B[iRR, 3] = RUDDERVON_SCALE
-        else:
-            B[iGL, 0], B[iGR, 0] = GULL_SCALE, -GULL_SCALE  # positive: right wing inverted
-            B[iGL, 1] = B[iGR, 1] = GULL_SCALE
-            B[iRL, 2] = B[iRR, 2] = RUDDERVON_SCALE
-        self._B = B
-        self.action_mode = _choice("action_mode", action_mode, ACTION_MODES)
-        self.action_rate = _action_rates(action_rate, self.action_mode, names)
+        self._B = command_matrix(self.actuation, self._idx, n)
+        self._na = na = len(self.action_names)
         if self.action_rate is not None:
-            self._P = np.linalg.pinv(B)  # commands back to actions (rate mode's clip)
+            self._P = np.linalg.pinv(self._B)  # commands back to actions (rate mode's clip)
             self._rate_step = self.action_rate * self.dt
         self.action_space = spaces.Box(-1.0, 1.0, (na,), np.float32)
-        self._na = na
-        self._act_shape = (na,)
-        n_obs = K.N_FLIGHT + 2 * self.n + 1 + na
-        self._n_noisy = K.N_FLIGHT + 2 * self.n + 1
-        self._box = spaces.Box(-K.OBS_CLIP, K.OBS_CLIP, (n_obs,), np.float32)
-        n = self.n
+        n_obs = K.N_FLIGHT + 2 * n + 1 + na
+        self._n_noisy = K.N_FLIGHT + 2 * n + 1
         self._groups = {
             "flight": slice(0, 3),
             "rates": slice(3, 6),
@@ -722,6 +391,8 @@ class MorphingGullWingEnv(gym.Env):
             "thrust": slice(15 + 2 * n, 16 + 2 * n),
             "prev_action": slice(16 + 2 * n, n_obs),
         }
+        box = spaces.Box(-K.OBS_CLIP, K.OBS_CLIP, (n_obs,), np.float32)
+        self.observation_space = box
         if self.observation == "dict":
             self.observation_space = spaces.Dict(
                 {
@@ -729,8 +400,6 @@ class MorphingGullWingEnv(gym.Env):
                     for k, s in self._groups.items()
                 }
             )
-        else:
-            self.observation_space = self._box
         self.metadata = dict(self.metadata, render_fps=int(round(self.control_hz)))
         self._sim_key = None
         self.sim = None
@@ -742,11 +411,11 @@ class MorphingGullWingEnv(gym.Env):
         self._st = None  # the State of _y, built when asked for
         self._stepper = None
         self._packed = None
-        self._pre_command = None
         self._diag = np.zeros((10, 3))
         self._k = 0
         self._fuse = False
         self._trim_angles: dict = {}
+        self.record: EpisodeRecord | None = None
 
     # ------------------------------------------------------------------ physics
     @property
@@ -818,10 +487,11 @@ class MorphingGullWingEnv(gym.Env):
                                    self.step_diagnostics)  # fmt: skip
         return (y, *self._step_outcome(code, done, y), self._diag)
 
-    def _step_outcome(self, code, done, y):
-        """(t, status) after the compiled step returned (code, steps done) with y, as
-        sim.step would report them."""
-        t = self._t + self.dt if done == self.substeps else self._t + done * self._stepper.h
+    def _step_outcome(self, code, done, y, t_prev=None):
+        """(t, status) after the compiled step from t_prev (default: the env's time)
+        returned (code, steps done) with y, as sim.step would report them."""
+        t_prev = self._t if t_prev is None else t_prev
+        t = t_prev + self.dt if done == self.substeps else t_prev + done * self._stepper.h
         if code == 0:
             return t, "ok"
         if code == 3:
@@ -830,24 +500,13 @@ class MorphingGullWingEnv(gym.Env):
         return t, f"stopped: {why or f'left envelope at t={t:.4f} s'}"
 
     def _trim(self, airspeed: float):
-        key = (self._ac_key, self.mesh, airspeed, self.trim_gull_deg)
-        tr = _TRIMS.get(key)
-        if tr is not None:  # every reset after the first at this airspeed
-            return tr
-        from morphgym.analysis.trim import trim
+        return env_trim(self.ac, self._ac_key, self.mesh, airspeed, self.trim_gull_deg,
+                        self.airspeed_range)  # fmt: skip
 
-        skey = (self._ac_key, self.mesh)
-        if skey not in _TRIM_SIMS:
-            from morphgym.sim import Simulator
-
-            _TRIM_SIMS[skey] = Simulator(self.ac, mesh=self.mesh)
-        g = self.trim_gull_deg
-        kw = {} if g is None else {"free": "alpha", "gull_deg": g}
-        try:
-            tr = _TRIMS[key] = trim(self.ac, airspeed, sim=_TRIM_SIMS[skey], **kw)
-        except ValueError as e:
-            raise ValueError(f"airspeed_range={self.airspeed_range}: {e}") from None
-        return tr
+    @property
+    def _rec(self) -> tuple:
+        """The record's arrays, in the order the compiled step writes them."""
+        return self.record.arrays
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed=None, options=None):
@@ -885,9 +544,7 @@ class MorphingGullWingEnv(gym.Env):
             ac = (
                 self.ac
                 if ms is None and js is None
-                else _scaled_aircraft(
-                    self.ac, 1.0 if ms is None else ms, 1.0 if js is None else js
-                )
+                else scaled_aircraft(self.ac, 1.0 if ms is None else ms, 1.0 if js is None else js)
             )
             self.sim = self._make_sim(ac, om)
             self._sim_key = sim_key
@@ -900,8 +557,9 @@ class MorphingGullWingEnv(gym.Env):
             turb_seed = int(ts)
         if "heading_change_deg" in opts:
             change = math.radians(
-                _num("options['heading_change_deg']", opts["heading_change_deg"], -180, 180)
-            )
+                check_number("options['heading_change_deg']", opts["heading_change_deg"], -180,
+                             180)
+            )  # fmt: skip
         if self.task == "hold":
             change = 0.0
 
@@ -911,9 +569,9 @@ class MorphingGullWingEnv(gym.Env):
             V_ref = float(np.linalg.norm(v_air))
             h = float(-st.R_e[2])
             psi0 = float(st.euler[2])
-            tr = self._trim(self._grid(V_ref))
+            tr = self._trim(trim_speed(V_ref))
         else:
-            V_ref = self._grid(V_draw)
+            V_ref = trim_speed(V_draw)
             tr = self._trim(V_ref)
             st = None
         self._trim_result = tr
@@ -948,14 +606,9 @@ class MorphingGullWingEnv(gym.Env):
         self._in_tol = 0
         self._done = False
         cap = self.max_steps + 1
-        if getattr(self, "_T", None) is None or self._T.shape[0] < cap:
-            self._Y = np.zeros((cap, y.shape[0]))
-            self._QC = np.zeros((cap, self.n))
-            self._THR = np.zeros(cap)
-            self._W = np.zeros((cap, 3))
-            self._T = np.zeros(cap)
+        if self.record is None or self.record.capacity < cap:
+            self.record = EpisodeRecord(cap, y.shape[0], self.n)
         # else the last episode's record is overwritten (history() reads rows 0..k only)
-        self._rec = (self._Y, self._QC, self._THR, self._W, self._T)
         self._termination = None
         # one compiled call per step: table aero, constant wind, and no per-instance
         # physics (the batched env and the benchmark replace _advance)
@@ -965,7 +618,7 @@ class MorphingGullWingEnv(gym.Env):
             and self.turb is None
             and "_advance" not in vars(self)
         )
-        self._record(y, q_cmd, thr, wind0, self._t0)
+        self.record.write(0, y, q_cmd, thr, wind0, self._t0)
         par = np.zeros(K.N_PAR)
         par[K.P_VREF] = self.V_ref
         par[K.P_HREF] = self.h_ref
@@ -984,16 +637,8 @@ class MorphingGullWingEnv(gym.Env):
         self._par = par
         psi_ref, r_ref = self.profile.at(0.0)
         obs = self._observe(y, psi_ref, r_ref, wind0)
-        info = {
-            "t": 0.0,
-            "psi_ref": psi_ref,
-            "heading_target": self.profile.target,
-            "heading_change": change,
-            "airspeed_ref": self.V_ref,
-            "altitude_ref": self.h_ref,
-            "turbulence_seed": turb_seed,
-            "trim": dict(tr.commands),
-        }
+        info = reset_info(psi_ref, self.profile.target, change, self.V_ref, self.h_ref,
+                          turb_seed, tr.commands)  # fmt: skip
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -1003,14 +648,9 @@ class MorphingGullWingEnv(gym.Env):
             raise RuntimeError("step() before reset()")
         if self.action_mode == "rate":
             action = self._rate_action(action)
-        pre = self._pre_command
-        if pre is None and self._fuse:
+        if self._fuse:
             return self._step_fused(action)
-        if pre is None:
-            a, cmd, da_sq = self._command(action)
-        else:  # mapped already by the batched env, from this same action
-            self._pre_command = None
-            a, cmd, da_sq = pre
+        a, cmd, da_sq = self._command(action)
         n = self.n
         wind = self._wind  # held over the step (sampled at its start)
         if self.turb is not None:
@@ -1027,7 +667,7 @@ class MorphingGullWingEnv(gym.Env):
             yaw = math.atan2(2 * (qt[1] * qt[2] + qt[0] * qt[3]),
                              1 - 2 * (qt[2] * qt[2] + qt[3] * qt[3]))  # fmt: skip
             self._wind = self._wind_now(yaw)
-        self._record(y, cmd[:n], cmd[n], self._wind, t_abs)
+        self.record.write(self._k, y, cmd[:n], cmd[n], self._wind, t_abs)
         psi_ref, r_ref = self.profile.at(t)
         par = self._par
         par[K.P_PSIREF] = psi_ref
@@ -1042,7 +682,7 @@ class MorphingGullWingEnv(gym.Env):
         reward = 0.0
         for v in self._terms.tolist():  # = tasks.total(terms): the terms in REWARD_TERMS order
             reward += v
-        return self._finish(cmd, wind, t, psi_ref, r_ref, status, code, reward, diag)
+        return self.finish_step(cmd, wind, t, psi_ref, r_ref, status, code, reward, diag)
 
     def _rate_action(self, action) -> np.ndarray:
         """``action_mode="rate"``: the absolute action that the rate action gives from the
@@ -1063,8 +703,8 @@ class MorphingGullWingEnv(gym.Env):
         table-aero path in constant wind, with the arithmetic of the separate calls."""
         a_in = self._action_array(action)
         k = self._k + 1
-        if k >= self._T.shape[0]:
-            self._grow_record()
+        if k >= self.record.capacity:
+            self.record.grow()
         na = self._na
         buf = np.empty(na + self.n + 1)  # a fresh clipped action and commands (kept)
         a = buf[:na]
@@ -1078,8 +718,8 @@ class MorphingGullWingEnv(gym.Env):
         self._st_cmd = cmd
         self._st = None
         self._prev_a = a
-        return self._finish(cmd, self._wind, t_abs - self._t0, psi_ref, r_ref, status, code,
-                            reward, self._diag)  # fmt: skip
+        return self.finish_step(cmd, self._wind, t_abs - self._t0, psi_ref, r_ref, status,
+                                code, reward, self._diag)  # fmt: skip
 
     def _fused_call(self, a_in, a, cmd, k):
         """The one compiled call of :meth:`_step_fused` (state, observation, reward
@@ -1093,76 +733,104 @@ class MorphingGullWingEnv(gym.Env):
             self._obs, self._aux, self._terms, self._rec, k,
         )  # fmt: skip
 
-    def _finish(self, cmd, wind, t, psi_ref, r_ref, status, code, reward, diag):
-        """The step's return from the filled observation, aux and reward terms."""
-        obs = self._output(self._obs)
-        V, alpha, beta, roll, pitch, yaw, e_psi, dh, climb, ratio, _, e_target, ok = (
-            self._aux.tolist()
-        )
+    def finish_step(self, cmd, wind, t, psi_ref, r_ref, status, code, reward, diag):
+        """The step's return once the compiled step has filled the state, observation,
+        aux and reward terms (here or in the batched env's row): the peak ratio,
+        termination, truncation and tracking counters, and the info
+        (:func:`~morphgym.envs.episode.step_info`). ``status``: the simulator's status
+        text, ``code`` the termination code, ``diag`` the (10, 3) diagnostics or None."""
+        obs = self.returned_observation(self._obs)
+        aux = self._aux.tolist()
+        ratio, in_tolerance = aux[9], aux[12]
         if ratio > self._peak_ratio:
             self._peak_ratio = ratio
         term = None
         if code:
-            term, detail = self._termination_of(code, status, V, roll, pitch, dh, ratio)
+            altitude = float(-self._y[2])
+            term = termination_of(code, status, aux, altitude, self.config, self.V_ref)
         terminated = term is not None
         truncated = (not terminated) and self._k >= self.max_steps
-        self._in_tol = self._in_tol + 1 if ok else 0
-        info = {
-            "t": t,
-            "psi_ref": psi_ref,
-            "r_ref": r_ref,
-            "heading": yaw,
-            "heading_target": self.profile.target,
-            "heading_error": e_psi,
-            "heading_error_target": e_target,
-            "altitude_error": dh,
-            "airspeed_error": V - self.V_ref,
-            "alpha": alpha,
-            "beta": beta,
-            "airspeed": V,
-            "roll": roll,
-            "pitch": pitch,
-            "climb_rate": climb,
-            "morph_velocity_ratio": ratio,
-            "peak_morph_velocity_ratio": self._peak_ratio,
-            "commands": cmd,
-            "wind_e": wind.copy(),
-            "reward_terms": dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True)),
-            "termination": term,
-        }
-        if terminated:
-            info["termination_detail"] = detail
-            self._termination = (term, detail)
-        if self.step_diagnostics:
-            if diag is not None:  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
-                info.update(zip(DIAG_KEYS, diag.copy(), strict=True))  # a view per row
-            else:
+        self._in_tol = self._in_tol + 1 if in_tolerance else 0
+        rows = None
+        if self.step_diagnostics:  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
+            if diag is None:
                 n = self.n
                 d = self._diagnostics(self._y, cmd[:n], cmd[n])
-                for k in DIAG_KEYS:
-                    info[k] = d[k]
+                diag = [d[k] for k in DIAG_KEYS]
+            rows = diag
+        info = step_info(t, psi_ref, r_ref, aux, self.profile.target, self.V_ref,
+                         self._peak_ratio, cmd, wind, self._terms, term, rows)  # fmt: skip
+        if terminated:
+            self._termination = term
         if terminated or truncated:
-            info["is_success"] = self._success(terminated, info)
+            info["is_success"] = episode_success(
+                terminated, info, self._in_tol, self.dt, self.criterion, self.record, self._k,
+                self.q_lo, self.q_hi,
+            )  # fmt: skip
             self._done = True
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
 
-    # ------------------------------------------------------------------ pieces
-    def _success(self, terminated: bool, info: dict) -> bool:
-        """The episode's ``is_success`` (:mod:`morphgym.envs.quality`); with a strict
-        criterion its window checks go in ``info["success_checks"]``."""
-        crit = self.criterion
-        tracking = self._in_tol * self.dt >= crit.hold_s - 1e-9
-        if not crit.strict:
-            return bool(not terminated and tracking)
-        k = self._k + 1
-        checks = window_checks(self._Y[:k], self._QC[:k], self.n, self.q_lo, self.q_hi,
-                               self.dt, crit)  # fmt: skip
-        checks["tracking"] = bool(tracking)
-        info["success_checks"] = checks
-        return is_success(checks, tracking, terminated, crit)
+    # ------------------------------------------------------------------ rows
+    # The batched env (morphgym.envs.vector) steps this env's arrays as rows of its own:
+    # it shares one Simulator, copies the arrays and counters in after each reset, binds
+    # views of its rows, and hands the counters back after its steps.
+    def make_simulator(self):
+        """(Simulator, packed step model) for this env's settings without per-episode
+        randomisation; this env uses them from now on."""
+        sim = self._make_sim(self.ac, self.actuator_omega)
+        return sim, self._packed
 
+    def use_simulator(self, sim, packed) -> None:
+        """Step with ``sim`` (of :meth:`make_simulator`, compiled table path) and its
+        packed step model from now on (every reset keeps it: no randomisation)."""
+        self.sim = sim
+        self._stepper = sim.fast.stepper
+        self._packed = packed
+        self._sim_key = (None, None, self.actuator_omega)
+
+    def step_constants(self) -> StepConstants:
+        """The constants of this env's compiled step (the same for every episode)."""
+        rate = self.action_rate is not None
+        return StepConstants(self._B, self._P if rate else None,
+                             self._rate_step if rate else None, self.q_lo, self.q_hi,
+                             self._q_mid, self._q_half, self._lever)  # fmt: skip
+
+    def step_arrays(self) -> StepArrays:
+        """The arrays this env's compiled step reads and writes in place (after reset)."""
+        return StepArrays(self._y, self._prev_a, self._par, self._obs, self._aux,
+                          self._terms, self._diag, self.record.arrays)  # fmt: skip
+
+    def bind_step_arrays(self, arrays: StepArrays) -> None:
+        """Step in ``arrays`` (holding this env's values) from now on, until the next
+        reset makes the state, previous action and parameters afresh."""
+        self._y, self._prev_a, self._par = arrays.y, arrays.prev_action, arrays.par
+        self._obs, self._aux, self._terms, self._diag = (arrays.obs, arrays.aux,
+                                                         arrays.terms, arrays.diag)  # fmt: skip
+        self.record.bind(*arrays.record)
+
+    def counters(self) -> EpisodeCounters:
+        """The episode's trim, times, heading profile and step counters."""
+        return EpisodeCounters(self._q_trim, self._thr_trim, self._t, self._t0, self._prf,
+                               self._k, self._peak_ratio, self._in_tol)  # fmt: skip
+
+    def set_counters(self, k: int, t: float, commands, peak_ratio: float, in_tol: int):
+        """After a step taken in this env's arrays elsewhere: k steps since the reset, the
+        state's time t (s, absolute) and commands (morph (rad)..., throttle)."""
+        self._k = k
+        self._t = t
+        self._st = None
+        self._st_cmd = commands
+        self._peak_ratio = peak_ratio
+        self._in_tol = in_tol
+
+    def step_outcome(self, code: int, done: int, t_prev: float) -> str:
+        """The Simulator's status text of a compiled step from t_prev (s) that returned
+        (code, steps done), with this env's state after it."""
+        return self._step_outcome(code, done, self._y, t_prev)[1]
+
+    # ------------------------------------------------------------------ pieces
     def episode_record(self) -> dict:
         """The episode so far as arrays (copies), one row per control step from the reset:
         ``t`` (s, absolute), ``y`` (state vectors, layout of
@@ -1172,13 +840,8 @@ class MorphingGullWingEnv(gym.Env):
         ``q_lower``/``q_upper`` (rad)."""
         if self._y is None:
             raise RuntimeError("episode_record() before reset()")
-        k = self._k + 1
         return {
-            "t": self._T[:k].copy(),
-            "y": self._Y[:k].copy(),
-            "q_cmd": self._QC[:k].copy(),
-            "throttle": self._THR[:k].copy(),
-            "wind_e": self._W[:k].copy(),
+            **self.record.rows(self._k),
             "t0": self._t0,
             "heading_target": self.profile.target,
             "heading_change": self.profile.change,
@@ -1187,21 +850,9 @@ class MorphingGullWingEnv(gym.Env):
             "q_upper": self.q_hi.copy(),
         }
 
-    def _grid(self, V: float) -> float:
-        return float(round(V / TRIM_SPEED_STEP) * TRIM_SPEED_STEP)
-
     def _action_array(self, action) -> np.ndarray:
         """The action as float64 of the action space's shape, or ValueError naming it."""
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action={action!r}: expected {self._na} numbers") from None
-        if a.shape != self._act_shape:
-            raise ValueError(
-                f"action shape {a.shape}: expected {self._act_shape} "
-                f"({', '.join(self.action_names)})"
-            )
-        return a
+        return action_array(action, self.action_names)
 
     def _command(self, action):
         """(clipped action, commands [morph (rad)..., throttle], mean squared action change)."""
@@ -1216,10 +867,7 @@ class MorphingGullWingEnv(gym.Env):
         return a_c, cmd, da_sq
 
     def _bad_action(self, a):
-        bad = [
-            f"{self.action_names[i]} (index {i}) = {a[i]}" for i in np.flatnonzero(~np.isfinite(a))
-        ]
-        raise ValueError(f"action: non-finite value in {', '.join(bad)}; must be finite")
+        raise_non_finite(a, self.action_names)
 
     def _wind_now(self, psi: float) -> np.ndarray:
         if self.turb is None:
@@ -1236,9 +884,9 @@ class MorphingGullWingEnv(gym.Env):
             y, self.n, par[K.P_VREF], par[K.P_HREF], psi_ref, r_ref, wind, self._q_mid,
             self._q_half, self._lever, self.tmax, self._prev_a, self._obs, self._aux,
         )  # fmt: skip
-        return self._output(self._obs)
+        return self.returned_observation(self._obs)
 
-    def _output(self, obs):
+    def returned_observation(self, obs):
         """The returned observation: a copy, with sensor noise, as a Box or a Dict."""
         out = obs.copy()
         if self.sensor_noise > 0:
@@ -1248,28 +896,6 @@ class MorphingGullWingEnv(gym.Env):
         if self.observation == "dict":
             return {k: out[s].copy() for k, s in self._groups.items()}
         return out
-
-    def _termination_of(self, code, status, V, roll, pitch, dh, ratio):
-        """(reason, detail) for a termination code of post_step_into."""
-        if code == 7:
-            s = status.lower()
-            for word, name in (("diverged", "diverged"), ("non-finite", "diverged"),
-                               ("alpha", "alpha"), ("beta", "beta"), ("airspeed", "airspeed"),
-                               ("omega", "rates")):  # fmt: skip
-                if word in s:
-                    return name, status
-            return "simulator", status
-        h = -self._state.R_e[2]
-        deg = math.degrees
-        detail = {
-            1: f"below the ground (altitude {h:.1f} m)",
-            2: f"altitude error {dh:.1f} m beyond +-{self.altitude_band} m",
-            3: f"airspeed {V:.1f} m/s more than {self.airspeed_band} m/s from {self.V_ref}",
-            4: f"roll {deg(roll):.1f} deg beyond +-{deg(self.max_roll):.0f} deg",
-            5: f"pitch {deg(pitch):.1f} deg beyond +-{deg(self.max_pitch):.0f} deg",
-            6: f"morph velocity ratio {ratio:.3f} > {self.max_morph_velocity_ratio}",
-        }[code]
-        return K.CODES[code], detail
 
     def _diagnostics(self, y, q_cmd, thr) -> dict:
         """M1-M4, F1-F4 and the loads at state y, from the aero model the step itself used."""
@@ -1286,23 +912,6 @@ class MorphingGullWingEnv(gym.Env):
                                    fast.thrust, fast.mass, aero, fast.env, fast.cache)  # fmt: skip
             return _diag_dicts(*out)[0]
         return fast.diagnostics(y, q_cmd, thr)
-
-    def _grow_record(self):
-        """Double the episode record (stepped on past the episode's end)."""
-        for name in ("_Y", "_QC", "_THR", "_W", "_T"):
-            a = getattr(self, name)
-            setattr(self, name, np.concatenate((a, np.zeros_like(a))))
-        self._rec = (self._Y, self._QC, self._THR, self._W, self._T)
-
-    def _record(self, y, q_cmd, thr, wind, t):
-        k = self._k
-        if k >= self._T.shape[0]:
-            self._grow_record()
-        self._Y[k] = y
-        self._QC[k] = q_cmd
-        self._THR[k] = thr
-        self._W[k] = wind
-        self._T[k] = t
 
     def _initial_y(self, tr, h, psi0, pert, wind_e):
         """The episode's first state vector (layout of morphgym.dynamics.eom.Layout):
@@ -1368,16 +977,17 @@ class MorphingGullWingEnv(gym.Env):
         sim = self.sim
         outs = []
         try:
+            rec = self.record
             for k in range(self._k + 1):
-                set_wind(sim, self._W[k])
-                y = self._Y[k]
-                qc = self._QC[k]
-                thr = float(self._THR[k])
-                _, d = sim.eom.evaluate(float(self._T[k]), y, qc, thr, diagnostics=True)
-                outs.append((float(self._T[k]), y.copy(), qc.copy(), thr, d))
+                set_wind(sim, rec.wind_e[k])
+                y = rec.y[k]
+                qc = rec.q_cmd[k]
+                thr = float(rec.throttle[k])
+                _, d = sim.eom.evaluate(float(rec.t[k]), y, qc, thr, diagnostics=True)
+                outs.append((float(rec.t[k]), y.copy(), qc.copy(), thr, d))
             hist = sim._history(outs)
         finally:
-            set_wind(sim, self._W[self._k])
+            set_wind(sim, self.record.wind_e[self._k])
         if self._termination is not None:
             hist.status = "stopped"
             hist.reason = f"{self._termination[0]}: {self._termination[1]}"
@@ -1407,9 +1017,6 @@ class MorphingGullWingEnv(gym.Env):
         d = self.__dict__.copy()
         d["_renderer"] = None  # a matplotlib figure; rebuilt on the next render()
         return d
-
-
-DIAG_KEYS = ("M1", "M2", "M3", "M4", "F1", "F2", "F3", "F4", "F_aero_b", "M_aero_b")
 
 
 __all__ = ["MorphingGullWingEnv", "REWARD_TERMS", "set_wind"]

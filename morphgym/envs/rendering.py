@@ -97,7 +97,7 @@ class Renderer:
             e = C[:, k] * L  # body axis k in NED
             line.set_data_3d([0, e[1]], [0, e[0]], [0, -e[2]])
         k = env._k
-        Y = env._Y[: k + 1]
+        Y = env.record.y[: k + 1]
         north, east = Y[:, 0], Y[:, 1]
         self.track.set_data(east, north)
         psi_ref, _ = env.profile.at(st.t - env._t0)

@@ -38,12 +38,15 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from morphgym.envs import _kernels as K
-from morphgym.envs.gull_wing import (
+from morphgym.envs.actions import THROTTLE_SCALE, raise_non_finite, rate_to_absolute
+from morphgym.envs.episode import (
     DIAG_KEYS,
-    THROTTLE_SCALE,
-    MorphingGullWingEnv,
-    rate_to_absolute,
+    INFO_FROM_AUX,
+    STEP_INFO_FLOATS,
+    StepArrays,
+    step_info,
 )
+from morphgym.envs.gull_wing import MorphingGullWingEnv
 from morphgym.envs.tasks import REWARD_TERMS
 
 _MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
@@ -59,13 +62,9 @@ def _mode(m) -> AutoresetMode:
 
 # the float info keys of a step that did not end its episode, in the single env's
 # order, and where the AUX rows hold them (rows 0-2, 4, 8 and 16 are computed)
-_SCALAR_KEYS = (
-    "t", "psi_ref", "r_ref", "heading", "heading_target", "heading_error",
-    "heading_error_target", "altitude_error", "airspeed_error", "alpha", "beta", "airspeed",
-    "roll", "pitch", "climb_rate", "morph_velocity_ratio", "peak_morph_velocity_ratio",
-)  # fmt: skip
-_AUX_ROWS = np.array([3, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15])
-_AUX_COLS = np.array([5, 6, 11, 7, 1, 2, 0, 3, 4, 8, 9])
+_SCALAR_KEYS = STEP_INFO_FLOATS
+_AUX_ROWS = np.array([STEP_INFO_FLOATS.index(name) for name in INFO_FROM_AUX])
+_AUX_COLS = np.array([K.AUX.index(name) for name in INFO_FROM_AUX])
 
 
 class MorphingGullWingVectorEnv(VectorEnv):
@@ -100,23 +99,24 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._envs = [MorphingGullWingEnv(**env_kwargs) for _ in range(self.num_envs)]
         self._stale = False
         e0 = self._envs[0]
+        cfg = self.config = e0.config  # every sub-env's
         for name, bad in (
-            ("integrator", e0.integrator != "rk4"),
-            ("turbulence", e0.w20 > 0),
-            ("observation", e0.observation != "box"),
-            ("mass_scale_range", e0.mass_scale_range is not None),
-            ("inertia_scale_range", e0.inertia_scale_range is not None),
-            ("actuator_omega_range", e0.actuator_omega_range is not None),
+            ("integrator", cfg.integrator != "rk4"),
+            ("turbulence", cfg.w20 > 0),
+            ("observation", cfg.observation != "box"),
+            ("mass_scale_range", cfg.mass_scale_range is not None),
+            ("inertia_scale_range", cfg.inertia_scale_range is not None),
+            ("actuator_omega_range", cfg.actuator_omega_range is not None),
         ):
             if bad:
                 raise ValueError(
-                    f"{name}={getattr(e0, name, env_kwargs.get(name))!r}: not supported by the "
+                    f"{name}={getattr(cfg, name)!r}: not supported by the "
                     "batched env (allowed: integrator 'rk4', turbulence 'none', observation "
                     "'box', no *_range randomisation); use gym.make_vec(..., "
                     "vectorization_mode='sync')"
                 )
         if max_episode_steps is None:
-            self.max_episode_steps = e0.max_steps
+            self.max_episode_steps = cfg.max_steps
         else:
             ok = isinstance(max_episode_steps, int | np.integer)
             if not ok or isinstance(max_episode_steps, bool) or max_episode_steps < 1:
@@ -125,17 +125,14 @@ class MorphingGullWingVectorEnv(VectorEnv):
                 )
             self.max_episode_steps = int(max_episode_steps)
         # one Simulator for all, made as the env's reset would make it
-        sim = e0._make_sim(e0.ac, e0.actuator_omega)
+        sim, packed = e0.make_simulator()
         if not isinstance(sim.fast, TableFastPath):
             raise ValueError("the batched env needs the compiled path with table aero")
-        key = (None, None, e0.actuator_omega)
         for e in self._envs:
-            e.sim = sim
-            e._stepper = sim.fast.stepper
-            e._packed = e0._packed
-            e._sim_key = key
+            e.use_simulator(sim, packed)
         self.sim = sim
-        self.n_sub = e0.substeps
+        self.n_sub = cfg.substeps
+        self.constants = e0.step_constants()  # the command map and observation scaling
         self.stepper = BatchTableStepper(sim, self.num_envs, sim.fast.table, mesh=e0.mesh)
         self.single_observation_space = e0.observation_space
         self.single_action_space = e0.action_space
@@ -143,7 +140,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         N = self.num_envs
         n = e0.n
-        na = e0._na
+        na = len(cfg.action_names)
         ny = 14 + 2 * n
         # the rows of every per-env array of the compiled step; each sub-env's own
         # arrays are views of its row (bound again after each of its resets, _bind)
@@ -161,7 +158,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._AUX = np.zeros((N, len(K.AUX)))
         self._TERMS = np.zeros((N, len(REWARD_TERMS)))
         self._D = np.zeros((N, 10, 3))
-        cap = max(e0.max_steps, self.max_episode_steps) + 1
+        cap = max(cfg.max_steps, self.max_episode_steps) + 1
         self._RY = np.zeros((N, cap, ny))
         self._RQC = np.zeros((N, cap, n))
         self._RTHR = np.zeros((N, cap))
@@ -174,12 +171,8 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._T_B, self._PEAK_B, self._INTOL_B = np.zeros(N), np.zeros(N), np.zeros(N, np.int64)
         self._OI = np.zeros((N, 4), dtype=np.int64)
         self._OF = np.zeros((N, 4))
-        self._wind = np.array(e0.wind_e, dtype=float)
-        for i, e in enumerate(self._envs):
-            e._obs = self._OBSR[i]
-            e._aux = self._AUX[i]
-            e._terms = self._TERMS[i]
-            e._diag = self._D[i]
+        self._REC = (self._RY, self._RQC, self._RTHR, self._RW, self._RT)  # EpisodeRecord's
+        self._wind = np.array(cfg.wind_e, dtype=float)  # of every row: set_wind changes it
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._obs = np.zeros((self.num_envs,) + e0.observation_space.shape, np.float32)
@@ -205,36 +198,31 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._stale = False
 
     def _sync_row(self, i, e):
-        e._k = int(self._KK[i])
-        e._t = float(self._T[i])
-        e._st = None
-        e._st_cmd = self._CMD[i].copy()
-        e._peak_ratio = float(self._PEAK[i])
-        e._in_tol = int(self._INTOL[i])
+        e.set_counters(int(self._KK[i]), float(self._T[i]), self._CMD[i].copy(),
+                       float(self._PEAK[i]), int(self._INTOL[i]))  # fmt: skip
 
     def _bind(self, i):
-        """After sub-env i's reset: copy its episode state into row i and make its
-        arrays views of that row (the compiled step writes them in place)."""
+        """After sub-env i's reset: copy its episode's arrays and counters into row i and
+        make its arrays views of that row (the compiled step writes them in place)."""
         e = self._envs[i]
-        self._Y[i] = e._y
-        e._y = self._Y[i]
-        self._PREV[i] = e._prev_a
-        e._prev_a = self._PREV[i]
-        self._PAR[i] = e._par
-        e._par = self._PAR[i]
-        self._QT[i] = e._q_trim
-        self._THT[i] = e._thr_trim
-        self._T[i] = e._t
-        self._T0[i] = e._t0
-        self._PRF[i] = e._prf
-        self._KK[i] = e._k
-        self._PEAK[i] = e._peak_ratio
-        self._INTOL[i] = e._in_tol
-        for name, R in (("_Y", self._RY), ("_QC", self._RQC), ("_THR", self._RTHR),
-                        ("_W", self._RW), ("_T", self._RT)):  # fmt: skip
-            R[i, 0] = getattr(e, name)[0]
-            setattr(e, name, R[i])
-        e._rec = (e._Y, e._QC, e._THR, e._W, e._T)
+        a, c = e.step_arrays(), e.counters()
+        self._Y[i] = a.y
+        self._PREV[i] = a.prev_action
+        self._PAR[i] = a.par
+        for R, r in zip(self._REC, a.record, strict=True):
+            R[i, 0] = r[0]
+        self._QT[i] = c.q_trim
+        self._THT[i] = c.thr_trim
+        self._T[i] = c.t
+        self._T0[i] = c.t0
+        self._PRF[i] = c.profile_params
+        self._KK[i] = c.k
+        self._PEAK[i] = c.peak_ratio
+        self._INTOL[i] = c.in_tol
+        e.bind_step_arrays(StepArrays(
+            self._Y[i], self._PREV[i], self._PAR[i], self._OBSR[i], self._AUX[i],
+            self._TERMS[i], self._D[i], tuple(R[i] for R in self._REC),
+        ))  # fmt: skip
 
     def _reset_row(self, i, **kw):
         obs, info = self._envs[i].reset(**kw)
@@ -243,16 +231,17 @@ class MorphingGullWingVectorEnv(VectorEnv):
 
     def _run(self, run, actions):
         """The compiled step of the rows with run[i] (one numba-parallel call)."""
-        e0 = self._envs[0]
+        c, cfg = self.constants, self.config
         s = self.stepper.single
         fp = s.fp
         K.fused_steps_batch(  # the rows that do not run leave their actions unread
-            run, actions, self._QT, e0._B, e0.q_lo, e0.q_hi, self._THT, THROTTLE_SCALE,
-            self._PREV, self._AC, self._CMD, self._Y, self._T, self._T0, self._PRF, e0.dt, s.h,
-            self.n_sub, fp.act, fp.thrust, fp.mass, s.tab, s.rho, s.aero[3], True, fp.env,
-            fp.envl, self.stepper.B, e0.step_diagnostics, self._D, self._PAR, self._wind,
-            e0._q_mid, e0._q_half, e0._lever, self._OBSR, self._AUX, self._TERMS, self._RY,
-            self._RQC, self._RTHR, self._RW, self._RT, self._KK + 1, self._OI, self._OF,
+            run, actions, self._QT, c.command_matrix, c.q_lower, c.q_upper, self._THT,
+            THROTTLE_SCALE, self._PREV, self._AC, self._CMD, self._Y, self._T, self._T0,
+            self._PRF, cfg.dt, s.h, self.n_sub, fp.act, fp.thrust, fp.mass, s.tab, s.rho,
+            s.aero[3], True, fp.env, fp.envl, self.stepper.B, cfg.step_diagnostics, self._D,
+            self._PAR, self._wind, c.q_mid, c.q_half, c.lever, self._OBSR, self._AUX,
+            self._TERMS, self._RY, self._RQC, self._RTHR, self._RW, self._RT, self._KK + 1,
+            self._OI, self._OF,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ gym API
@@ -300,14 +289,14 @@ class MorphingGullWingVectorEnv(VectorEnv):
             bad = run & ~np.isfinite(actions).all(axis=1)
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
-                self._envs[i]._bad_action(actions[i])
-        e0 = self._envs[0]
-        if e0.action_mode == "rate":
+                raise_non_finite(actions[i], self.config.action_names)
+        if self.config.action_mode == "rate":
             # the commands integrate the rates: the absolute actions from each row's last
             # applied one (PREV, zero after its reset), as the single env's step makes them
+            c = self.constants
             actions = rate_to_absolute(
-                self._PREV, actions, e0._rate_step, self._QT, e0._B, e0._P, e0.q_lo, e0.q_hi,
-                self._THT, THROTTLE_SCALE,
+                self._PREV, actions, c.rate_step, self._QT, c.command_matrix, c.command_pinv,
+                c.q_lower, c.q_upper, self._THT, THROTTLE_SCALE,
             )  # fmt: skip
         self._run(run, actions)
         OI, OF = self._OI, self._OF
@@ -318,30 +307,30 @@ class MorphingGullWingVectorEnv(VectorEnv):
         peak_before, intol_before, t_prev = self._PEAK_B, self._INTOL_B, self._T_B
         K.batch_books(
             run, OI, OF, self._AUX, self._KK, self._T, self._PEAK, self._INTOL, self._elapsed,
-            self._envs[0].max_steps, self.max_episode_steps, rewards, terms, truncs, ended,
+            self.config.max_steps, self.max_episode_steps, rewards, terms, truncs, ended,
             t_prev, peak_before, intol_before,
         )  # fmt: skip
         code = OI[:, 3]
         self.final_obs = [None] * N
         self.final_infos = [None] * N
         obs = self._OBSR.copy()
-        noisy = self._envs[0].sensor_noise > 0
+        noisy = self.config.sensor_noise > 0
         special: dict = {}  # env -> its row of the vector info (as gymnasium adds it)
         own: dict = {}  # env -> its own info (env_infos: the step's, or the reset's)
         self._stale = True  # the sub-envs' scalars: synced when asked for (envs)
         for i in np.flatnonzero(ended).tolist():
             e = self._envs[i]
-            e._t = float(t_prev[i])
-            status = "ok" if OI[i, 1] == 0 else e._step_outcome(
-                int(OI[i, 1]), int(OI[i, 2]), e._y
-            )[1]  # fmt: skip
-            self._sync_row(i, e)
-            e._peak_ratio = float(peak_before[i])
-            e._in_tol = int(intol_before[i])
-            ob, _, _, _, info = e._finish(
-                e._st_cmd, self._wind, e._t - e._t0, float(OF[i, 2]), float(OF[i, 3]),
-                status, int(code[i]), float(OF[i, 0]), self._D[i] if e.step_diagnostics
-                else None,
+            status = "ok" if OI[i, 1] == 0 else e.step_outcome(
+                int(OI[i, 1]), int(OI[i, 2]), float(t_prev[i])
+            )  # fmt: skip
+            # the counters as this step found them: its own bookkeeping moves them on
+            cmd = self._CMD[i].copy()
+            e.set_counters(int(self._KK[i]), float(self._T[i]), cmd, float(peak_before[i]),
+                           int(intol_before[i]))  # fmt: skip
+            ob, _, _, _, info = e.finish_step(
+                cmd, self._wind, float(self._T[i]) - float(self._T0[i]), float(OF[i, 2]),
+                float(OF[i, 3]), status, int(code[i]), float(OF[i, 0]),
+                self._D[i] if self.config.step_diagnostics else None,
             )  # fmt: skip
             obs[i] = ob
             if next_step:
@@ -354,7 +343,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
                 special[i] = {"final_obs": ob, "final_info": info, **own[i]}
         if noisy:  # each env's own noise draws, as its step makes them
             for i in np.flatnonzero(run & ~ended).tolist():
-                obs[i] = self._envs[i]._output(self._OBSR[i])
+                obs[i] = self._envs[i].returned_observation(self._OBSR[i])
         for i in np.flatnonzero(resetting).tolist():
             obs[i], special[i] = self._reset_row(i)
             own[i] = special[i]
@@ -368,34 +357,12 @@ class MorphingGullWingVectorEnv(VectorEnv):
     def _row_info(self, i) -> dict:
         """Sub-env i's step info from the rows (a step that did not end its episode)."""
         e = self._envs[i]
-        aux = self._AUX[i].tolist()
-        V = aux[0]
-        info = {
-            "t": float(self._T[i]) - e._t0,
-            "psi_ref": float(self._OF[i, 2]),
-            "r_ref": float(self._OF[i, 3]),
-            "heading": aux[5],
-            "heading_target": e.profile.target,
-            "heading_error": aux[6],
-            "heading_error_target": aux[11],
-            "altitude_error": aux[7],
-            "airspeed_error": V - e.V_ref,
-            "alpha": aux[1],
-            "beta": aux[2],
-            "airspeed": V,
-            "roll": aux[3],
-            "pitch": aux[4],
-            "climb_rate": aux[8],
-            "morph_velocity_ratio": aux[9],
-            "peak_morph_velocity_ratio": float(self._PEAK[i]),
-            "commands": self._CMD[i].copy(),
-            "wind_e": self._wind.copy(),
-            "reward_terms": dict(zip(REWARD_TERMS, self._TERMS[i].tolist(), strict=True)),
-            "termination": None,
-        }
-        if e.step_diagnostics:
-            info.update(zip(DIAG_KEYS, self._D[i].copy(), strict=True))
-        return info
+        return step_info(
+            float(self._T[i]) - float(self._T0[i]), float(self._OF[i, 2]),
+            float(self._OF[i, 3]), self._AUX[i].tolist(), e.profile.target, e.V_ref,
+            float(self._PEAK[i]), self._CMD[i].copy(), self._wind, self._TERMS[i], None,
+            self._D[i] if self.config.step_diagnostics else None,
+        )  # fmt: skip
 
     def _add_info(self, vector_infos: dict, env_info: dict, env_num: int) -> dict:
         """gymnasium's ``VectorEnv._add_info`` (gymnasium 1.x): the same arrays, dtypes
@@ -447,7 +414,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
             S = np.empty((len(_SCALAR_KEYS) + len(REWARD_TERMS), N))
             cmd = np.empty_like(self._CMD)
             wind = np.empty((N, 3))
-            diag = self._envs[0].step_diagnostics
+            diag = self.config.step_diagnostics
             D = np.empty((self._D.shape[1], N, 3) if diag else (0, 0, 3))
             K.vector_info_rows(normal, self._T, self._T0, self._OF, self._PAR, self._AUX,
                                self._TERMS, self._PEAK, self._CMD, self._wind, self._D,

@@ -93,7 +93,7 @@ def _full_rollout(env, actions, fuse):
             env.reset()
             u._fuse = u._fuse and fuse
     k = u._k + 1  # the last episode's record (the one History is made of)
-    return out, [r[:k].copy() for r in (u._Y, u._QC, u._THR, u._W, u._T)]
+    return out, [r[:k].copy() for r in u.record.arrays]
 
 
 @pytest.mark.parametrize("kw", [{"step_diagnostics": True}, {"actuation": "antisymmetric"}])

@@ -1,0 +1,216 @@
+"""The env's episode bookkeeping: the record of the episode, the step's info dict, the
+termination's name and text, and the success verdict.
+
+Used alike by :class:`~morphgym.envs.gull_wing.MorphingGullWingEnv` and by the batched
+env (:mod:`morphgym.envs.vector`), whose rows hold the same arrays: :class:`StepArrays`
+names the arrays one env's compiled step writes in place, :class:`EpisodeCounters` its
+per-episode numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from morphgym.envs import _kernels as K
+from morphgym.envs.quality import is_success, window_checks
+from morphgym.envs.tasks import REWARD_TERMS
+
+# the diagnostics of a step (step_diagnostics=True), in the rows of its (10, 3) array:
+# the morphing moments and forces, then the aerodynamic force and moment (body axes)
+DIAG_KEYS = ("M1", "M2", "M3", "M4", "F1", "F2", "F3", "F4", "F_aero_b", "M_aero_b")
+# the float entries of a step's info, in order (then commands, wind_e, reward_terms,
+# termination); INFO_FROM_AUX: those that are the compiled step's aux entry of that name
+STEP_INFO_FLOATS = (
+    "t", "psi_ref", "r_ref", "heading", "heading_target", "heading_error",
+    "heading_error_target", "altitude_error", "airspeed_error", "alpha", "beta", "airspeed",
+    "roll", "pitch", "climb_rate", "morph_velocity_ratio", "peak_morph_velocity_ratio",
+)  # fmt: skip
+INFO_FROM_AUX = ("heading", "heading_error", "heading_error_target", "altitude_error",
+                 "alpha", "beta", "airspeed", "roll", "pitch", "climb_rate",
+                 "morph_velocity_ratio")  # fmt: skip
+
+
+class EpisodeRecord:
+    """The episode's record, one row per control step from the reset (row 0: the reset
+    state): ``y`` the state vectors (layout of :class:`morphgym.dynamics.eom.Layout`),
+    ``q_cmd`` the morph commands (rad), ``throttle``, ``wind_e`` (NED, m/s), ``t`` (s,
+    absolute). The compiled step writes row k of :attr:`arrays` in place."""
+
+    def __init__(self, capacity: int, n_state: int, n_morph: int):
+        self.bind(np.zeros((capacity, n_state)), np.zeros((capacity, n_morph)),
+                  np.zeros(capacity), np.zeros((capacity, 3)), np.zeros(capacity))  # fmt: skip
+
+    def bind(self, y, q_cmd, throttle, wind_e, t) -> None:
+        """Record into these arrays (the batched env's rows) from now on."""
+        self.y, self.q_cmd, self.throttle, self.wind_e, self.t = y, q_cmd, throttle, wind_e, t
+        self.arrays = (y, q_cmd, throttle, wind_e, t)
+
+    @property
+    def capacity(self) -> int:
+        return self.t.shape[0]
+
+    def grow(self) -> None:
+        """Double the capacity (stepped on past the episode's end)."""
+        self.bind(*(np.concatenate((a, np.zeros_like(a))) for a in self.arrays))
+
+    def write(self, k: int, y, q_cmd, throttle, wind_e, t) -> None:
+        if k >= self.capacity:
+            self.grow()
+        self.y[k] = y
+        self.q_cmd[k] = q_cmd
+        self.throttle[k] = throttle
+        self.wind_e[k] = wind_e
+        self.t[k] = t
+
+    def rows(self, k: int) -> dict:
+        """Copies of rows 0..k: ``t``, ``y``, ``q_cmd``, ``throttle``, ``wind_e``."""
+        names = ("t", "y", "q_cmd", "throttle", "wind_e")
+        return {name: getattr(self, name)[: k + 1].copy() for name in names}
+
+
+class StepArrays(NamedTuple):
+    """The arrays of one env that its compiled step reads and writes in place; the
+    batched env makes them views of its rows (``MorphingGullWingEnv.bind_step_arrays``)."""
+
+    y: np.ndarray  # (14 + 2n,) the state vector
+    prev_action: np.ndarray  # (n_actions,) the last applied (clipped) action
+    par: np.ndarray  # (K.N_PAR,) the episode's parameters of the compiled step
+    obs: np.ndarray  # (n_obs,) float32, the observation before noise
+    aux: np.ndarray  # (len(K.AUX),) the step's flight quantities
+    terms: np.ndarray  # (len(REWARD_TERMS),) the reward terms
+    diag: np.ndarray  # (10, 3) the diagnostics (rows of DIAG_KEYS)
+    record: tuple  # EpisodeRecord.arrays
+
+
+class EpisodeCounters(NamedTuple):
+    """One env's per-episode numbers beside its StepArrays: the command map's trim,
+    the times, the heading profile and the step counters."""
+
+    q_trim: np.ndarray  # (n,) rad, the trim's morph commands
+    thr_trim: float  # the trim's throttle
+    t: float  # s, absolute time of the state
+    t0: float  # s, absolute time of the reset
+    profile_params: np.ndarray  # (8,) HeadingProfile.params
+    k: int  # control steps since the reset
+    peak_ratio: float  # the episode's largest morph velocity ratio
+    in_tol: int  # consecutive steps within the success tolerances
+
+
+class StepConstants(NamedTuple):
+    """One env's constants of its compiled step, the same for every episode: the
+    action -> command map (morph commands ``q_trim + command_matrix a[:-1]``) and the
+    observation's morph scaling."""
+
+    command_matrix: np.ndarray  # (n, n_actions - 1) rad per unit action
+    command_pinv: np.ndarray | None  # its pseudo-inverse (action_mode="rate")
+    rate_step: np.ndarray | None  # action units per control step at a unit rate action
+    q_lower: np.ndarray  # (n,) rad, the hinge limits
+    q_upper: np.ndarray
+    q_mid: np.ndarray  # (n,) rad, their mid-point and half-range (observation scaling)
+    q_half: np.ndarray
+    lever: np.ndarray  # (n,) m per rad, the morph velocity's lever arms
+
+
+def step_info(t, psi_ref, r_ref, aux, heading_target, airspeed_ref, peak_ratio, commands,
+              wind_e, terms, termination=None, diag=None) -> dict:  # fmt: skip
+    """A step's info dict (the README's info table) from the compiled step's ``aux`` (a
+    list in K.AUX order) and reward ``terms`` (an array in REWARD_TERMS order).
+    ``termination``: None, or (name, detail) of termination_of; ``diag``: the
+    diagnostics' rows in DIAG_KEYS order, or None without step_diagnostics.
+    ``commands`` is put in as given, ``wind_e`` copied."""
+    V, alpha, beta, roll, pitch, yaw, e_psi, dh, climb, ratio, _, e_target, _ = aux
+    info = {
+        "t": t,
+        "psi_ref": psi_ref,
+        "r_ref": r_ref,
+        "heading": yaw,
+        "heading_target": heading_target,
+        "heading_error": e_psi,
+        "heading_error_target": e_target,
+        "altitude_error": dh,
+        "airspeed_error": V - airspeed_ref,
+        "alpha": alpha,
+        "beta": beta,
+        "airspeed": V,
+        "roll": roll,
+        "pitch": pitch,
+        "climb_rate": climb,
+        "morph_velocity_ratio": ratio,
+        "peak_morph_velocity_ratio": peak_ratio,
+        "commands": commands,
+        "wind_e": wind_e.copy(),
+        "reward_terms": dict(zip(REWARD_TERMS, terms.tolist(), strict=True)),
+        "termination": None if termination is None else termination[0],
+    }
+    if termination is not None:
+        info["termination_detail"] = termination[1]
+    if diag is not None:  # each row a view of one copy, or the arrays of a list as given
+        info.update(zip(DIAG_KEYS, diag.copy() if isinstance(diag, np.ndarray) else diag,
+                        strict=True))  # fmt: skip
+    return info
+
+
+def reset_info(psi_ref, heading_target, heading_change, airspeed_ref, altitude_ref,
+               turbulence_seed, trim_commands) -> dict:  # fmt: skip
+    """The info dict of a reset."""
+    return {
+        "t": 0.0,
+        "psi_ref": psi_ref,
+        "heading_target": heading_target,
+        "heading_change": heading_change,
+        "airspeed_ref": airspeed_ref,
+        "altitude_ref": altitude_ref,
+        "turbulence_seed": turbulence_seed,
+        "trim": dict(trim_commands),
+    }
+
+
+# a simulator status text -> termination name, the first word found in it
+_STATUS_NAMES = (("diverged", "diverged"), ("non-finite", "diverged"), ("alpha", "alpha"),
+                 ("beta", "beta"), ("airspeed", "airspeed"), ("omega", "rates"))  # fmt: skip
+
+
+def termination_of(code: int, status: str, aux, altitude: float, config, airspeed_ref):
+    """(reason, detail) for a termination code of the compiled step (K.CODES): from
+    the simulator's ``status`` text for code 7, else from the step's ``aux`` list, the
+    ``altitude`` (m) and the env's limits (``config``: an EnvConfig)."""
+    if code == 7:
+        s = status.lower()
+        for word, name in _STATUS_NAMES:
+            if word in s:
+                return name, status
+        return "simulator", status
+    V, _, _, roll, pitch, _, _, dh, _, ratio = aux[:10]
+    deg = math.degrees
+    cfg = config
+    detail = {
+        1: f"below the ground (altitude {altitude:.1f} m)",
+        2: f"altitude error {dh:.1f} m beyond +-{cfg.altitude_band} m",
+        3: f"airspeed {V:.1f} m/s more than {cfg.airspeed_band} m/s from {airspeed_ref}",
+        4: f"roll {deg(roll):.1f} deg beyond +-{deg(cfg.max_roll):.0f} deg",
+        5: f"pitch {deg(pitch):.1f} deg beyond +-{deg(cfg.max_pitch):.0f} deg",
+        6: f"morph velocity ratio {ratio:.3f} > {cfg.max_morph_velocity_ratio}",
+    }[code]
+    return K.CODES[code], detail
+
+
+def episode_success(terminated: bool, info: dict, in_tol: int, dt: float, criterion,
+                    record: EpisodeRecord, k: int, q_lower, q_upper) -> bool:  # fmt: skip
+    """The episode's ``is_success`` (:mod:`morphgym.envs.quality`) after k steps, of
+    which the last ``in_tol`` within the tracking tolerances; with a strict criterion its
+    window checks go in ``info["success_checks"]``."""
+    tracking = in_tol * dt >= criterion.hold_s - 1e-9
+    if not criterion.strict:
+        return bool(not terminated and tracking)
+    m = k + 1
+    checks = window_checks(record.y[:m], record.q_cmd[:m], q_lower.shape[0], q_lower, q_upper,
+                           dt, criterion)  # fmt: skip
+    checks["tracking"] = bool(tracking)
+    info["success_checks"] = checks
+    return is_success(checks, tracking, terminated, criterion)
+
+
+__all__ = ["DIAG_KEYS", "EpisodeRecord", "StepArrays", "step_info", "termination_of"]
