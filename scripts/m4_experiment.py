@@ -63,8 +63,13 @@ def cell(row, model, aircraft, episodes, seed, models):
     import morphgym  # noqa: F401
     from agents.evaluation import run_episodes
 
-    env = gym.make(ENV_ID, actuation="antisymmetric", model=model, aircraft=aircraft,
-                   step_diagnostics=True)  # fmt: skip
+    kw = {}
+    if row in models:  # a learned row flies its own env settings (control rate, actions, ...)
+        from agents.policies import sidecars
+
+        kw.update(sidecars(models[row])[1]["env_kwargs"])
+    kw.update(actuation="antisymmetric", model=model, aircraft=aircraft, step_diagnostics=True)
+    env = gym.make(ENV_ID, **kw)
     agent = make_row(row, env, models)
     eps, _ = run_episodes(agent, env, episodes, seed)
     env.close()
