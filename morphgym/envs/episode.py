@@ -17,6 +17,7 @@ import numpy as np
 from morphgym.envs import _kernels as K
 from morphgym.envs.quality import is_success, window_checks
 from morphgym.envs.tasks import REWARD_TERMS
+from morphgym.envs.vehicle import set_wind
 
 # the diagnostics of a step (step_diagnostics=True), in the rows of its (10, 3) array:
 # the morphing moments and forces, then the aerodynamic force and moment (body axes)
@@ -70,6 +71,66 @@ class EpisodeRecord:
         names = ("t", "y", "q_cmd", "throttle", "wind_e")
         return {name: getattr(self, name)[: k + 1].copy() for name in names}
 
+    def history(self, sim, k: int, termination=None):
+        """Rows 0..k as a :class:`~morphgym.History` of ``sim`` (M1-M4, F1-F4 and the
+        loads from its exact lattice at each state, in each row's wind; the wind of row k
+        is left set); ``termination``: (name, detail) of an episode that ended so."""
+        outs = []
+        try:
+            for j in range(k + 1):
+                set_wind(sim, self.wind_e[j])
+                y = self.y[j]
+                qc = self.q_cmd[j]
+                thr = float(self.throttle[j])
+                _, d = sim.eom.evaluate(float(self.t[j]), y, qc, thr, diagnostics=True)
+                outs.append((float(self.t[j]), y.copy(), qc.copy(), thr, d))
+            hist = sim._history(outs)
+        finally:
+            set_wind(sim, self.wind_e[k])
+        if termination is not None:
+            hist.status = "stopped"
+            hist.reason = f"{termination[0]}: {termination[1]}"
+        return hist
+
+
+class EpisodeDraws(NamedTuple):
+    """An episode's random draws (:func:`draw_episode`)."""
+
+    airspeed: float  # m/s, before the trims' grid
+    altitude: float  # m
+    heading: float  # rad, initial
+    heading_change: float  # rad, signed
+    perturbations: np.ndarray  # (8,) in [-1, 1] times perturbation_scale
+    turbulence_seed: int
+    mass_scale: float | None  # None: not randomised
+    inertia_scale: float | None
+    actuator_omega: float | None  # rad/s; None: the aircraft's
+
+
+def draw_episode(rng, config) -> EpisodeDraws:
+    """An episode's draws from ``rng`` for the env's ``config``: the same draws in the
+    same order whatever the reset options, so that fixing one option leaves the others'
+    draws unchanged."""
+    cfg = config
+    u = rng.random(6)
+    pert = rng.uniform(-1.0, 1.0, 8) * cfg.perturbation_scale
+    turb_seed = int(rng.integers(0, 2**63 - 1))
+    lo, hi = cfg.airspeed_range
+    V_draw = lo + (hi - lo) * u[0]
+    h = cfg.altitude_range[0] + (cfg.altitude_range[1] - cfg.altitude_range[0]) * u[1]
+    psi0 = -math.pi + 2.0 * math.pi * u[2]
+    a, b = cfg.heading_change
+    change = math.radians(a + (b - a) * u[3]) * (1.0 if u[4] < 0.5 else -1.0)
+
+    def draw(r, uu):
+        return None if r is None else r[0] + (r[1] - r[0]) * uu
+
+    u2 = rng.random(3)
+    om = draw(cfg.actuator_omega_range, u2[2])
+    return EpisodeDraws(V_draw, h, psi0, change, pert, turb_seed,
+                        draw(cfg.mass_scale_range, u2[0]), draw(cfg.inertia_scale_range, u2[1]),
+                        cfg.actuator_omega if om is None else om)  # fmt: skip
+
 
 class StepArrays(NamedTuple):
     """The arrays of one env that its compiled step reads and writes in place; the
@@ -112,6 +173,29 @@ class StepConstants(NamedTuple):
     q_mid: np.ndarray  # (n,) rad, their mid-point and half-range (observation scaling)
     q_half: np.ndarray
     lever: np.ndarray  # (n,) m per rad, the morph velocity's lever arms
+
+
+def step_parameters(airspeed_ref, altitude_ref, thrust_max, heading_target, config):
+    """The (K.N_PAR,) parameters of an episode's compiled step (K.P_*): its references,
+    the env's limits and success tolerances (``config``: an EnvConfig) and the reward
+    weights; the step fills in its own reference heading, rate and action change."""
+    cfg = config
+    par = np.zeros(K.N_PAR)
+    par[K.P_VREF] = airspeed_ref
+    par[K.P_HREF] = altitude_ref
+    par[K.P_TMAX] = thrust_max
+    par[K.P_TARGET] = heading_target
+    par[K.P_ALTBAND] = cfg.altitude_band
+    par[K.P_VBAND] = cfg.airspeed_band
+    par[K.P_MAXROLL] = cfg.max_roll
+    par[K.P_MAXPITCH] = cfg.max_pitch
+    par[K.P_MAXRATIO] = (
+        np.inf if cfg.max_morph_velocity_ratio is None else cfg.max_morph_velocity_ratio
+    )
+    par[K.P_HTOL] = cfg.success_heading_tol
+    par[K.P_ATOL] = cfg.success_altitude_tol
+    par[K.P_W :] = [cfg.weights[k] for k in REWARD_TERMS]
+    return par
 
 
 def step_info(t, psi_ref, r_ref, aux, heading_target, airspeed_ref, peak_ratio, commands,

@@ -16,8 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from morphgym.aero.tunnel import body_velocity
-from morphgym.dynamics.eom import euler_to_quat, quat_to_dcm
+from morphgym.dynamics.eom import quat_to_dcm
 from morphgym.envs import _kernels as K
 from morphgym.envs.actions import (
     MORPH,
@@ -34,253 +33,84 @@ from morphgym.envs.episode import (
     EpisodeRecord,
     StepArrays,
     StepConstants,
+    draw_episode,
     episode_success,
     reset_info,
     step_info,
+    step_parameters,
     termination_of,
 )
+from morphgym.envs.spaces import observation_groups, observation_space
 from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile
 from morphgym.envs.turbulence import DrydenTurbulence, low_altitude_params
 from morphgym.envs.vehicle import (
+    check_initial_state,
     env_trim,
     load_env_aircraft,
     morph_levers,
     scaled_aircraft,
     set_wind,
+    start_state,
+    step_diagnostics,
     trim_speed,
 )
 
 RESET_OPTIONS = ("heading_change_deg", "initial_state", "turbulence_seed")
-# uniform half-widths of the start perturbations at perturbation_scale = 1
-PERTURB = {"airspeed": 1.0, "alpha_deg": 0.5, "beta_deg": 0.5, "roll_deg": 2.0,
-           "pitch_deg": 1.0, "rate": 0.02}  # fmt: skip
 
 
 class MorphingGullWingEnv(gym.Env):
     """Fly the morphing gull-wing UAV of Obradovic & Subbarao (2011) with its wings.
 
-    ## Description
+    A 50 kg, 2 m span UAV with no ailerons and no elevator: it is steered by folding
+    its wings (a gull angle per side, hinged at the root and at mid-semispan) and by
+    twin all-moving ruddervons, plus a throttle. The physics is morphgym's: a
+    vortex-lattice solve of the current shape (mesh preset ``mesh``, default "coarse",
+    148 panels) with the panels' own morphing velocity in the boundary condition, and
+    the full morphing equations of motion (time-varying inertia, moving CM, morphing
+    moments M1-M4 and forces F1-F4, second-order actuators), integrated by the compiled
+    fixed-step RK4 path (``integrator="rk4"``, ``substeps`` per control step, by default
+    the fewest of at most 20 ms) or by adaptive RK-Merson (``"rkm"``). On the RK4 path
+    the load basis comes from the table over the morph box (``aero="table"``) or is
+    built at the exact shape (``"exact"``); with the table and constant wind each
+    ``step`` is one compiled call (:meth:`_fused_call`: action mapping, actuators,
+    substeps, hard stops, envelope checks, record, reference, observation, reward terms,
+    termination checks), with turbulence the same as separate calls, and otherwise one
+    ``Simulator.step`` with the commands held (:meth:`_advance`). Folding a wing first
+    rolls the body the *wrong* way (the adverse M4 roll, strongest with
+    ``actuation="antisymmetric"``): that is what makes the problem hard.
 
-    A 50 kg, 2 m span UAV with no ailerons and no elevator: it is steered by
-    folding its wings (a gull angle per side, hinged at the root and at
-    mid-semispan) and by twin all-moving ruddervons, plus a throttle. The
-    physics is morphgym's: a vortex-lattice solve of the current shape (mesh
-    preset ``mesh``, default "coarse", 148 panels) with the panels' own
-    morphing velocity in the boundary condition, and the full morphing equations
-    of motion (time-varying inertia, moving CM, morphing moments M1-M4 and forces
-    F1-F4, second-order actuators), integrated by the compiled fixed-step RK4
-    path (``integrator="rk4"``, ``substeps`` steps per control step, by default
-    the fewest of at most 20 ms: one at 50 Hz) or by
-    adaptive RK-Merson (``"rkm"``). On the RK4 path the lattice's load basis
-    comes from the precomputed table over the morph box (``aero="table"``,
-    default) or is built at the exact shape (``aero="exact"``); with the table
-    and constant wind, each ``step`` is one compiled call (action mapping,
-    actuators, substeps, hard stops, envelope checks, the step's diagnostics,
-    record, reference, observation, reward terms and termination checks;
-    ``_kernels.fused_step``), with turbulence the same as separate calls, and
-    otherwise one call to ``Simulator.step`` with the commands held over it
-    (``_advance``). The
-    morphing moments are what make this a hard problem: folding a wing rolls the
-    body the *wrong* way first (the adverse M4 roll, strongest with
-    ``actuation="antisymmetric"``).
+    The reference is docs/env.md; in brief:
 
-    Tasks: ``"turn"`` (default) draws a heading change, uniform in magnitude in
-    ``heading_change_deg`` (default 30-120 deg) with a random sign, and the
-    reference heading psi_ref(t) follows it from ``turn_start_s`` with a
-    trapezoidal rate profile (at most ``turn_rate_deg_s``, ramped at
-    ``turn_accel_deg_s2``); altitude and airspeed are to be held. ``"hold"``:
-    hold the trim heading, altitude and airspeed; by default through moderate
-    Dryden turbulence.
+    - **Tasks**: ``"turn"`` (a heading change drawn in ``heading_change_deg``, followed
+      from ``turn_start_s`` with a trapezoidal rate profile; altitude and airspeed held)
+      or ``"hold"`` (the trim through moderate Dryden turbulence by default).
+    - **Actions**: ``Box(-1, 1, (5,) or (4,))``, commands about the episode's trim
+      (:mod:`morphgym.envs.actions`): ``"independent"`` (gull_left, gull_right,
+      ruddervon_left, ruddervon_right, throttle) or ``"antisymmetric"`` (a positive
+      antisymmetric gull moves the right wing toward the inverted gull: the paper's
+      right turn). Clipped to [-1, 1], then to the hinge limits and the throttle's
+      [0, 1]; NaN or inf raises ValueError naming the channel. ``action_mode="rate"``:
+      each action is a command rate, integrated before the step.
+    - **Observations**: ``Box(-10, 10, (15 + 2 n + 1 + n_act,))`` (29 independent, 28
+      antisymmetric) of normalised flight, rates, attitude, tracking, morph, thrust and
+      previous-action entries (``observation="dict"``: the same as groups), with
+      ``sensor_noise`` on all but the previous action.
+    - **Reward**: ``sum(info["reward_terms"].values())`` exactly, the terms of
+      :data:`~morphgym.envs.tasks.REWARD_TERMS` weighted by ``reward_weights``.
+    - **Start**: the level trim at the reference airspeed on the env's mesh (on a 1 m/s
+      grid, cached; ``trim_gull_deg``), at an altitude drawn from ``altitude_range`` and
+      a random heading, with perturbations scaled by ``perturbation_scale``;
+      ``reset(options=...)`` takes ``heading_change_deg``, ``initial_state`` and
+      ``turbulence_seed``.
+    - **End**: terminated when the aircraft leaves the validity envelope
+      (``info["termination"]`` names it, ``info["termination_detail"]`` says more),
+      truncated after ``episode_s``; ``info["is_success"]`` on the last step
+      (:mod:`morphgym.envs.quality`).
 
-    ## Action Space
-
-    ``Box(-1, 1, (5,) or (4,), float32)``. Commands are set about the trim of
-    the episode's reference airspeed and go through the actuators
-    (w = ``actuator_omega``, zeta of the aircraft file); positions are never
-    set directly. Actions outside [-1, 1] are clipped to it; the resulting
-    commands are then clipped to the hinge limits of the aircraft file (the
-    bundled vehicle: gulls -35 to +45 deg, ruddervons +-25 deg) and the throttle
-    to [0, 1]. NaN or inf raises ValueError naming
-    the channel.
-
-    ``actuation="independent"`` (default):
-
-    | index | name | unit | command |
-    |---|---|---|---|
-    | 0 | gull_left | rad | trim + 1.0 a |
-    | 1 | gull_right | rad | trim + 1.0 a |
-    | 2 | ruddervon_left | rad | trim + 0.4 a |
-    | 3 | ruddervon_right | rad | trim + 0.4 a |
-    | 4 | throttle | - | trim + 1.0 a, in [0, 1] |
-
-    ``actuation="antisymmetric"`` (the paper's antisymmetric morphing as the
-    only roll control):
-
-    | index | name | unit | command |
-    |---|---|---|---|
-    | 0 | gull_antisymmetric | rad | gull_left += 1.0 a, gull_right -= 1.0 a |
-    | 1 | gull_symmetric | rad | both gulls += 1.0 a |
-    | 2 | ruddervon_symmetric | rad | both ruddervons trim + 0.4 a |
-    | 3 | throttle | - | trim + 1.0 a, in [0, 1] |
-
-    ``action_mode="rate"``: each action is instead a command *rate*. The env keeps the
-    applied (absolute) action u, zero at reset, and each step sets u += ``action_rate``
-    dt a (a clipped to [-1, 1]; ``action_rate`` in action units per second, default 0.5
-    per channel), clipped to [-1, 1] and so that the commands stay within the hinge
-    limits and the throttle within [0, 1] (:func:`rate_to_absolute`); u then goes
-    through the table above. The commands are smooth by construction; the observation's
-    previous action is u, and the control_rate reward term sees u's change per step.
-
-    A positive antisymmetric action moves the right wing toward the inverted gull
-    (negative gull angle, inner segment down) and the left toward the seagull:
-    the paper's right-turn configuration (in the paper the body first rolls left,
-    then the aircraft turns right; how much of that this vehicle shows is a
-    property of its design, see the README).
-
-    ## Observation Space
-
-    ``Box(-10, 10, (15 + 2 n + 1 + n_act,), float32)`` (29 entries independent,
-    28 antisymmetric), every entry normalised and clipped to [-10, 10];
-    ``observation="dict"`` gives the same numbers as a ``Dict`` of the groups
-    below. Angles in rad before scaling.
-
-    | index | name | unit | normalisation | group |
-    |---|---|---|---|---|
-    | 0 | airspeed error V - V_ref | m/s | / 10 | flight |
-    | 1 | alpha | rad | / 0.35 | flight |
-    | 2 | beta | rad | / 0.35 | flight |
-    | 3 | p (roll rate) | rad/s | / 2 | rates |
-    | 4 | q (pitch rate) | rad/s | / 1 | rates |
-    | 5 | r (yaw rate) | rad/s | / 1 | rates |
-    | 6, 7 | sin, cos roll | - | - | attitude |
-    | 8, 9 | sin, cos pitch | - | - | attitude |
-    | 10, 11 | sin, cos (psi_ref - psi) | - | - | tracking |
-    | 12 | reference turn rate | rad/s | / 0.2 | tracking |
-    | 13 | altitude error h - h_ref | m | / 50 | tracking |
-    | 14 | climb rate | m/s | / 10 | tracking |
-    | 15-18 | gull_left, gull_right, ruddervon_l/r | rad | to [-1, 1] over limits | morph |
-    | 19-22 | their rates | rad/s | / 5 | morph |
-    | 23 | thrust | N | / thrust_max | thrust |
-    | 24- | previous action (clipped) | - | - | prev_action |
-
-    ``sensor_noise`` adds Gaussian noise of that standard deviation (in these
-    normalised units) to entries 0-23 (not to the previous action).
-
-    ## Rewards
-
-    ``reward = sum(info["reward_terms"].values())`` exactly, the terms in this
-    order (weights ``w`` from ``reward_weights``, defaults in brackets; each
-    penalty saturates at its weight):
-
-    | term | value | default weight |
-    |---|---|---|
-    | alive | w | 1.0 |
-    | heading | -w min((e_psi / 30 deg)^2, 1), e_psi = psi_ref - psi | 0.4 |
-    | altitude | -w min((e_h / 30 m)^2, 1) | 0.2 |
-    | airspeed | -w min((e_V / 10 m/s)^2, 1) | 0.1 |
-    | sideslip | -w min((beta / 5 deg)^2, 1) | 0.1 |
-    | control_rate | -w min(mean((a - a_prev)^2) / 4, 1) | 0.1 |
-    | morph_energy | -w min(mean(p_i^2) / (2 rad/s)^2, 1) | 0.0 |
-    | termination | -w on the terminating step | 0.0 |
-
-    With the defaults a step earns between 0.1 and 1, so a 30 s episode at 50 Hz
-    returns at most 1500; the registered ``reward_threshold`` (1200) is a mean of
-    0.8 per step over a full episode.
-
-    ## Starting State
-
-    Level trim at the reference airspeed on the env's mesh, computed on a 1 m/s
-    airspeed grid and cached per aircraft, mesh, airspeed and shape. With
-    ``actuation="independent"`` (``trim_gull_deg="auto"`` -> None): the trim of
-    the symmetric gull, symmetric ruddervon and throttle at zero pitch (the
-    seagull reference, about 34 deg). With ``actuation="antisymmetric"``
-    (``"auto"`` -> 0): the flat wing, trimmed in alpha, ruddervon and throttle, as
-    the paper's antisymmetric turn starts; only about the flat wing does a
-    positive antisymmetric command give the paper's right turn (about the
-    seagull trim the same command flattens the right wing, whose added lift rolls
-    the aircraft left). A number trims at that symmetric gull (deg, -35 to 45)
-    with alpha free. The episode starts at an
-    altitude drawn from ``altitude_range`` and a heading uniform in [-180, 180)
-    deg, plus uniform perturbations scaled by ``perturbation_scale`` (half-widths
-    at 1: airspeed 1 m/s, alpha and beta 0.5 deg, roll 2 deg, pitch 1 deg, body
-    rates 0.02 rad/s). The actuators start at rest on the trim commands.
-    ``reset(options=...)`` takes ``heading_change_deg`` (signed, turn task),
-    ``initial_state`` (a :class:`~morphgym.State`; the reference airspeed,
-    altitude and heading are then its own) and ``turbulence_seed``.
-
-    ## Episode End
-
-    Terminated (``info["termination"]`` names the reason, ``info
-    ["termination_detail"]`` says more) when the aircraft leaves the model's
-    validity envelope: "alpha" or "beta" beyond +-20 deg, "airspeed" below 10 or
-    above 250 m/s or more than ``airspeed_band`` from the reference, "rates" (|omega|
-    > 20 rad/s), "diverged" (these from the simulator's own checks after every
-    integration step), "altitude" (more than ``altitude_band_m`` from the
-    reference, or below the ground), "roll" (|roll| > ``max_roll_deg``), "pitch"
-    (|pitch| > ``max_pitch_deg``), "morph_velocity" (only when
-    ``max_morph_velocity_ratio`` is set, see below). Truncated after
-    ``episode_s`` (default 30 s = 1500 steps at 50 Hz; the registered
-    ``max_episode_steps`` is 1500, so pass ``max_episode_steps`` to ``gym.make``
-    when changing ``episode_s`` or ``control_hz``).
-
-    ``info["is_success"]`` is set on the last step of an episode: True when it
-    was not terminated and the heading stayed within ``success_heading_tol_deg``
-    (5 deg) of the target heading (the initial heading plus the heading change;
-    for "hold" the initial heading) and the altitude within
-    ``success_altitude_tol_m`` (30 m) of the reference for the last
-    ``success_hold_s`` (5 s). With a strict criterion (v1: ``success_roll_p2p_deg``,
-    ``success_cmd_rate_deg_s``, ``success_no_stop_contact``) it also needs, over
-    the same window, the roll peak to peak, the command rates' RMS and no hard-stop
-    contact within those, and ``info["success_checks"]`` gives the measured values
-    (:mod:`morphgym.envs.quality`; see Version History).
-
-    Quasi-steady validity: the lattice assumes the morphing velocity small
-    against the flight speed. ``info["morph_velocity_ratio"]`` is the fastest
-    panel corner's morphing speed over the airspeed (an upper bound from each
-    morph rate times its largest lever arm), ``info["peak_morph_velocity_ratio"]``
-    its episode maximum; ``max_morph_velocity_ratio`` terminates an episode that
-    exceeds it.
-
-    ## Arguments
-
-    See the README's kwargs table; every invalid value raises ValueError naming
-    the argument.
-
-    ## Version History
-
-    - v1 (provisional: its control rate, action representation and reward may still
-      change before the learned baselines are retrained for it): the same class with the
-      kwargs of :data:`morphgym.registry.V1_KWARGS`.
-
-      - ``is_success`` is the settled criterion: over the last ``success_hold_s``, the
-        heading and altitude within tolerance (v0's whole criterion) *and* the roll
-        peak to peak within ``success_roll_p2p_deg`` (5 deg), no morph variable on a
-        hard stop (``success_no_stop_contact``), and the RMS rate of every morph
-        command within ``success_cmd_rate_deg_s`` (20 deg/s). The episode's last info
-        carries ``success_checks`` (the measured roll peak to peak, rad; the stop
-        contact; the largest command-rate RMS, rad/s; the tracking flag). Under v0's
-        criterion a controller that slams the gulls between the stops and rocks the
-        roll by 20 deg at 1 Hz still succeeded.
-      - rate-limited actuators (``actuator_rate_limit_deg_s``: gulls 40, ruddervons
-        70 deg/s): v0's second-order actuators had none, so a full step peaked near
-        740 deg/s, beyond any servo of this vehicle's class (docs/actuators.md).
-
-      Moving from v0: results are not comparable (a v0 success is often a v1
-      failure); policies trained on v0 see the same observation and action layout but
-      slower actuators, so retrain or at least re-evaluate them; pass the v1 kwargs to
-      v0 to get any one change alone.
-
-    - v0: first version. Before release, the default ``substeps`` went from 2 to the
-      fewest RK4 steps of at most 20 ms (1 at the default 50 Hz): measured against
-      8 substeps, the attitude differs by under 0.01 deg over 30 s of PID turns
-      (README, "Speed").
-      Also before release, the default ``step_diagnostics`` went from True to False:
-      M1-M4, F1-F4 and the loads in every step's info cost a second table
-      evaluation and a fifth right-hand side, a quarter of the compiled step, and no
-      observation, reward, controller or training config reads them.
-      ``step_diagnostics=True`` puts them back in every step's info, and
-      ``env.unwrapped.history()`` gives them for any episode after the fact (from
-      the exact lattice).
+    Every keyword is checked by :class:`~morphgym.envs.config.EnvConfig` (ValueError
+    naming it); :attr:`config` holds them, and the env keeps each setting as an
+    attribute of its own too (``env.dt``). v1 is this class with
+    :data:`morphgym.registry.V1_KWARGS` (docs/env.md, "Version history").
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -332,33 +162,12 @@ class MorphingGullWingEnv(gym.Env):
         action_mode: str = "absolute",
         action_rate=None,
     ):
-        from morphgym.warmup import ensure_compiled
-
         # every keyword as the env's configuration (each checked: ValueError naming it)
-        cfg = self.config = EnvConfig(
-            render_mode=render_mode, aircraft=aircraft, model=model, actuation=actuation,
-            task=task, mesh=mesh, integrator=integrator, substeps=substeps, aero=aero,
-            rtol=rtol, control_hz=control_hz, episode_s=episode_s,
-            heading_change_deg=heading_change_deg, turn_rate_deg_s=turn_rate_deg_s,
-            turn_accel_deg_s2=turn_accel_deg_s2, turn_start_s=turn_start_s,
-            airspeed_range=airspeed_range, altitude_range=altitude_range,
-            perturbation_scale=perturbation_scale, actuator_omega=actuator_omega,
-            actuator_omega_range=actuator_omega_range, mass_scale_range=mass_scale_range,
-            inertia_scale_range=inertia_scale_range, wind_e=wind_e, turbulence=turbulence,
-            sensor_noise=sensor_noise, reward_weights=reward_weights, observation=observation,
-            step_diagnostics=step_diagnostics, max_morph_velocity_ratio=max_morph_velocity_ratio,
-            altitude_band_m=altitude_band_m, airspeed_band=airspeed_band,
-            max_roll_deg=max_roll_deg, max_pitch_deg=max_pitch_deg,
-            success_heading_tol_deg=success_heading_tol_deg,
-            success_altitude_tol_m=success_altitude_tol_m, success_hold_s=success_hold_s,
-            success_roll_p2p_deg=success_roll_p2p_deg,
-            success_cmd_rate_deg_s=success_cmd_rate_deg_s,
-            success_no_stop_contact=success_no_stop_contact,
-            actuator_rate_limit_deg_s=actuator_rate_limit_deg_s, trim_gull_deg=trim_gull_deg,
-            action_mode=action_mode, action_rate=action_rate,
-        )  # fmt: skip
+        cfg = self.config = EnvConfig(**{k: v for k, v in locals().items() if k != "self"})
         for name in ENV_ATTRIBUTES:  # env.dt is env.config.dt, and so on
             setattr(self, name, getattr(cfg, name))
+
+        from morphgym.warmup import ensure_compiled
 
         ensure_compiled()  # one-line notice while the kernels compile (first run only)
 
@@ -382,24 +191,8 @@ class MorphingGullWingEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (na,), np.float32)
         n_obs = K.N_FLIGHT + 2 * n + 1 + na
         self._n_noisy = K.N_FLIGHT + 2 * n + 1
-        self._groups = {
-            "flight": slice(0, 3),
-            "rates": slice(3, 6),
-            "attitude": slice(6, 10),
-            "tracking": slice(10, 15),
-            "morph": slice(15, 15 + 2 * n),
-            "thrust": slice(15 + 2 * n, 16 + 2 * n),
-            "prev_action": slice(16 + 2 * n, n_obs),
-        }
-        box = spaces.Box(-K.OBS_CLIP, K.OBS_CLIP, (n_obs,), np.float32)
-        self.observation_space = box
-        if self.observation == "dict":
-            self.observation_space = spaces.Dict(
-                {
-                    k: spaces.Box(-K.OBS_CLIP, K.OBS_CLIP, (s.stop - s.start,), np.float32)
-                    for k, s in self._groups.items()
-                }
-            )
+        self._groups = observation_groups(n, na)
+        self.observation_space = observation_space(self._groups, self.observation)
         self.metadata = dict(self.metadata, render_fps=int(round(self.control_hz)))
         self._sim_key = None
         self.sim = None
@@ -517,28 +310,8 @@ class MorphingGullWingEnv(gym.Env):
         for k in opts:
             if k not in RESET_OPTIONS:
                 raise ValueError(f"options[{k!r}]: unknown; allowed: {', '.join(RESET_OPTIONS)}")
-        rng = self.np_random
-        # the same draws in the same order whatever the options, so that fixing one
-        # option leaves the others' draws unchanged
-        u = rng.random(6)
-        pert = rng.uniform(-1.0, 1.0, 8) * self.perturbation_scale
-        turb_seed = int(rng.integers(0, 2**63 - 1))
-        lo, hi = self.airspeed_range
-        V_draw = lo + (hi - lo) * u[0]
-        h = self.altitude_range[0] + (self.altitude_range[1] - self.altitude_range[0]) * u[1]
-        psi0 = -math.pi + 2.0 * math.pi * u[2]
-        a, b = self.heading_change
-        change = math.radians(a + (b - a) * u[3]) * (1.0 if u[4] < 0.5 else -1.0)
-
-        def draw(r, uu):
-            return None if r is None else r[0] + (r[1] - r[0]) * uu
-
-        u2 = rng.random(3)
-        ms = draw(self.mass_scale_range, u2[0])
-        js = draw(self.inertia_scale_range, u2[1])
-        om = draw(self.actuator_omega_range, u2[2])
-        if om is None:
-            om = self.actuator_omega
+        d = draw_episode(self.np_random, self.config)
+        V_draw, h, psi0, change, pert, turb_seed, ms, js, om = d
         sim_key = (ms, js, om)
         if self.sim is None or sim_key != self._sim_key:
             ac = (
@@ -564,7 +337,9 @@ class MorphingGullWingEnv(gym.Env):
             change = 0.0
 
         if "initial_state" in opts:
-            st = self._initial_from_option(opts["initial_state"])
+            st = check_initial_state(
+                opts["initial_state"], self.ac, self.sim.envelope, self.wind_e
+            )
             v_air = st.V_b - quat_to_dcm(st.quat_eb).T @ self.wind_e
             V_ref = float(np.linalg.norm(v_air))
             h = float(-st.R_e[2])
@@ -593,7 +368,7 @@ class MorphingGullWingEnv(gym.Env):
         wind0 = self._wind_now(psi0).copy()
         self._wind = wind0
         if st is None:  # the state vector at once (its State is built when asked for)
-            y, q_cmd, thr = self._initial_y(tr, h, psi0, pert, wind0)
+            y, q_cmd, thr = start_state(tr, h, psi0, pert, wind0, self._trim_angles)
             self._set_y(y, 0.0, q_cmd, thr)
         else:
             self._state = st
@@ -619,21 +394,8 @@ class MorphingGullWingEnv(gym.Env):
             and "_advance" not in vars(self)
         )
         self.record.write(0, y, q_cmd, thr, wind0, self._t0)
-        par = np.zeros(K.N_PAR)
-        par[K.P_VREF] = self.V_ref
-        par[K.P_HREF] = self.h_ref
-        par[K.P_TMAX] = self.tmax
-        par[K.P_TARGET] = self.profile.target
-        par[K.P_ALTBAND] = self.altitude_band
-        par[K.P_VBAND] = self.airspeed_band
-        par[K.P_MAXROLL] = self.max_roll
-        par[K.P_MAXPITCH] = self.max_pitch
-        par[K.P_MAXRATIO] = (
-            np.inf if self.max_morph_velocity_ratio is None else self.max_morph_velocity_ratio
-        )
-        par[K.P_HTOL] = self.success_heading_tol
-        par[K.P_ATOL] = self.success_altitude_tol
-        par[K.P_W :] = [self.weights[k] for k in REWARD_TERMS]
+        par = step_parameters(self.V_ref, self.h_ref, self.tmax, self.profile.target,
+                              self.config)  # fmt: skip
         self._par = par
         psi_ref, r_ref = self.profile.at(0.0)
         obs = self._observe(y, psi_ref, r_ref, wind0)
@@ -755,7 +517,7 @@ class MorphingGullWingEnv(gym.Env):
         if self.step_diagnostics:  # rows M1..M4, F1..F4, F_aero_b, M_aero_b
             if diag is None:
                 n = self.n
-                d = self._diagnostics(self._y, cmd[:n], cmd[n])
+                d = step_diagnostics(self.sim, self._y, cmd[:n], cmd[n])
                 diag = [d[k] for k in DIAG_KEYS]
             rows = diag
         info = step_info(t, psi_ref, r_ref, aux, self.profile.target, self.V_ref,
@@ -897,101 +659,13 @@ class MorphingGullWingEnv(gym.Env):
             return {k: out[s].copy() for k, s in self._groups.items()}
         return out
 
-    def _diagnostics(self, y, q_cmd, thr) -> dict:
-        """M1-M4, F1-F4 and the loads at state y, from the aero model the step itself used."""
-        fast = self.sim.fast
-        if fast is None:
-            return self.sim.eom.evaluate(0.0, y, q_cmd, thr, diagnostics=True)[1]
-        if getattr(fast, "table", None) is not None:
-            # tabulated aero: the table's basis at y's own shape (FastPath.diagnostics would
-            # solve the lattice for a moving shape, which costs more than the step)
-            from morphgym.dynamics.fast import _diag_dicts, diagnostics_many
-
-            aero = fast._build(y[13 : 13 + self.n].copy())
-            out = diagnostics_many(y[None, :], np.ascontiguousarray(q_cmd), thr, fast.act,
-                                   fast.thrust, fast.mass, aero, fast.env, fast.cache)  # fmt: skip
-            return _diag_dicts(*out)[0]
-        return fast.diagnostics(y, q_cmd, thr)
-
-    def _initial_y(self, tr, h, psi0, pert, wind_e):
-        """The episode's first state vector (layout of morphgym.dynamics.eom.Layout):
-        trim tr at altitude h and heading psi0, with the perturbations pert (8 draws in
-        [-1, 1] times ``perturbation_scale``) and the wind wind_e (NED, m/s). Returns
-        (y, q_cmd, throttle): the trim's commands."""
-        s0 = tr.state
-        P = PERTURB
-        key = id(tr)  # trims are cached per airspeed: their angles with them
-        if key not in self._trim_angles:
-            self._trim_angles[key] = (math.atan2(s0.V_b[2], s0.V_b[0]), *s0.euler[:2])
-        alpha0, phi0, th0 = self._trim_angles[key]
-        V = tr.airspeed + P["airspeed"] * pert[0]
-        alpha = alpha0 + math.radians(P["alpha_deg"] * pert[1])
-        beta = math.radians(P["beta_deg"] * pert[2])
-        phi = phi0 + math.radians(P["roll_deg"] * pert[3])
-        th = th0 + math.radians(P["pitch_deg"] * pert[4])
-        quat = euler_to_quat(phi, th, psi0)
-        n = self.n
-        y = np.empty(14 + 2 * n)
-        y[0] = 0.0
-        y[1] = 0.0
-        y[2] = -h
-        y[3:7] = quat
-        y[7:10] = body_velocity(V, alpha, beta) + quat_to_dcm(quat).T @ wind_e
-        y[10:13] = s0.omega_b + P["rate"] * pert[5:8]
-        y[13 : 13 + n] = s0.q
-        y[13 + n : 13 + 2 * n] = s0.p
-        y[13 + 2 * n] = s0.thrust
-        return y, s0.q_cmd, float(s0.throttle)
-
-    def _initial_from_option(self, st):
-        from morphgym.sim import State
-
-        if not isinstance(st, State):
-            raise ValueError(f"options['initial_state']={st!r}: expected a morphgym.State")
-        try:
-            st.validate(self.ac)
-        except ValueError as e:
-            raise ValueError(f"options['initial_state']: {e}") from None
-        st = st.copy()
-        C = quat_to_dcm(st.quat_eb)
-        v = st.V_b - C.T @ self.wind_e
-        V = float(np.linalg.norm(v))
-        env = self.sim.envelope
-        alpha = math.degrees(math.atan2(v[2], v[0]))
-        beta = math.degrees(math.asin(max(-1.0, min(1.0, v[1] / V)))) if V > 0 else 0.0
-        if not (env.airspeed_min <= V <= env.airspeed_max and abs(alpha) <= env.alpha_max_deg
-                and abs(beta) <= env.beta_max_deg and 30.0 <= V <= 200.0):  # fmt: skip
-            raise ValueError(
-                f"options['initial_state']: airspeed {V:.1f} m/s, alpha {alpha:.1f} deg, beta "
-                f"{beta:.1f} deg outside the envelope (airspeed 30-200 m/s, |alpha| <= "
-                f"{env.alpha_max_deg}, |beta| <= {env.beta_max_deg} deg)"
-            )
-        return st
-
     # ------------------------------------------------------------------ outputs
     def history(self):
         """The episode so far as a :class:`~morphgym.History` (one output per control
         step; M1-M4, F1-F4 and the loads from the exact lattice at each state)."""
         if self._y is None:
             raise RuntimeError("history() before reset()")
-        sim = self.sim
-        outs = []
-        try:
-            rec = self.record
-            for k in range(self._k + 1):
-                set_wind(sim, rec.wind_e[k])
-                y = rec.y[k]
-                qc = rec.q_cmd[k]
-                thr = float(rec.throttle[k])
-                _, d = sim.eom.evaluate(float(rec.t[k]), y, qc, thr, diagnostics=True)
-                outs.append((float(rec.t[k]), y.copy(), qc.copy(), thr, d))
-            hist = sim._history(outs)
-        finally:
-            set_wind(sim, self.record.wind_e[self._k])
-        if self._termination is not None:
-            hist.status = "stopped"
-            hist.reason = f"{self._termination[0]}: {self._termination[1]}"
-        return hist
+        return self.record.history(self.sim, self._k, self._termination)
 
     def render(self):
         if self.render_mode is None:

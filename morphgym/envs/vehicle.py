@@ -1,14 +1,18 @@
 """The env's aircraft: loading it from the ``aircraft`` keyword, its variants (scaled
-mass and inertia, rate-limited actuators), its morphing lever arms, its trims, and the
-wind of a Simulator. Each cached per aircraft (``key``: the bundled name, or the id of
-an Aircraft object) and mesh, as they cost a lattice solve or a trim."""
+mass and inertia, rate-limited actuators), its morphing lever arms, its trims, an
+episode's start state, and the wind of a Simulator. The levers and trims are cached per
+aircraft (``key``: the bundled name, or the id of an Aircraft object) and mesh, as they
+cost a lattice solve or a trim."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
 
+from morphgym.aero.tunnel import body_velocity
+from morphgym.dynamics.eom import euler_to_quat, quat_to_dcm
 from morphgym.envs.actions import MORPH
 
 TRIM_SPEED_STEP = 1.0  # m/s: trims are computed (and cached) on this airspeed grid
@@ -164,4 +168,88 @@ def set_wind(sim, wind_e) -> None:
         sim.fast.env[1][:] = w
 
 
-__all__ = ["load_env_aircraft", "morph_levers", "set_wind", "env_trim", "scaled_aircraft"]
+# uniform half-widths of the start perturbations at perturbation_scale = 1
+PERTURB = {"airspeed": 1.0, "alpha_deg": 0.5, "beta_deg": 0.5, "roll_deg": 2.0,
+           "pitch_deg": 1.0, "rate": 0.02}  # fmt: skip
+
+
+def start_state(tr, h, psi0, pert, wind_e, trim_angles: dict):
+    """An episode's first state vector (layout of morphgym.dynamics.eom.Layout): trim
+    tr at altitude h (m) and heading psi0 (rad), with the perturbations pert (8 draws in
+    [-1, 1] times ``perturbation_scale``, half-widths PERTURB) and the wind wind_e (NED,
+    m/s). ``trim_angles``: a cache of each trim's (alpha, roll, pitch). Returns (y,
+    q_cmd, throttle): the trim's commands, the actuators at rest on them."""
+    s0 = tr.state
+    P = PERTURB
+    key = id(tr)  # trims are cached per airspeed: their angles with them
+    if key not in trim_angles:
+        trim_angles[key] = (math.atan2(s0.V_b[2], s0.V_b[0]), *s0.euler[:2])
+    alpha0, phi0, th0 = trim_angles[key]
+    V = tr.airspeed + P["airspeed"] * pert[0]
+    alpha = alpha0 + math.radians(P["alpha_deg"] * pert[1])
+    beta = math.radians(P["beta_deg"] * pert[2])
+    phi = phi0 + math.radians(P["roll_deg"] * pert[3])
+    th = th0 + math.radians(P["pitch_deg"] * pert[4])
+    quat = euler_to_quat(phi, th, psi0)
+    n = s0.q.shape[0]
+    y = np.empty(14 + 2 * n)
+    y[0] = 0.0
+    y[1] = 0.0
+    y[2] = -h
+    y[3:7] = quat
+    y[7:10] = body_velocity(V, alpha, beta) + quat_to_dcm(quat).T @ wind_e
+    y[10:13] = s0.omega_b + P["rate"] * pert[5:8]
+    y[13 : 13 + n] = s0.q
+    y[13 + n : 13 + 2 * n] = s0.p
+    y[13 + 2 * n] = s0.thrust
+    return y, s0.q_cmd, float(s0.throttle)
+
+
+def check_initial_state(st, ac, envelope, wind_e):
+    """A copy of the ``initial_state`` reset option (a State of ``ac``), or ValueError
+    naming it when it is not one or flies outside the envelope in the wind wind_e."""
+    from morphgym.sim import State
+
+    if not isinstance(st, State):
+        raise ValueError(f"options['initial_state']={st!r}: expected a morphgym.State")
+    try:
+        st.validate(ac)
+    except ValueError as e:
+        raise ValueError(f"options['initial_state']: {e}") from None
+    st = st.copy()
+    C = quat_to_dcm(st.quat_eb)
+    v = st.V_b - C.T @ wind_e
+    V = float(np.linalg.norm(v))
+    env = envelope
+    alpha = math.degrees(math.atan2(v[2], v[0]))
+    beta = math.degrees(math.asin(max(-1.0, min(1.0, v[1] / V)))) if V > 0 else 0.0
+    if not (env.airspeed_min <= V <= env.airspeed_max and abs(alpha) <= env.alpha_max_deg
+            and abs(beta) <= env.beta_max_deg and 30.0 <= V <= 200.0):  # fmt: skip
+        raise ValueError(
+            f"options['initial_state']: airspeed {V:.1f} m/s, alpha {alpha:.1f} deg, beta "
+            f"{beta:.1f} deg outside the envelope (airspeed 30-200 m/s, |alpha| <= "
+            f"{env.alpha_max_deg}, |beta| <= {env.beta_max_deg} deg)"
+        )
+    return st
+
+
+def step_diagnostics(sim, y, q_cmd, thr) -> dict:
+    """M1-M4, F1-F4 and the loads at state y with commands q_cmd (rad) and throttle thr,
+    from the aero model ``sim``'s step itself uses."""
+    fast = sim.fast
+    if fast is None:
+        return sim.eom.evaluate(0.0, y, q_cmd, thr, diagnostics=True)[1]
+    if getattr(fast, "table", None) is not None:
+        # tabulated aero: the table's basis at y's own shape (FastPath.diagnostics would
+        # solve the lattice for a moving shape, which costs more than the step)
+        from morphgym.dynamics.fast import _diag_dicts, diagnostics_many
+
+        n = q_cmd.shape[0]
+        aero = fast._build(y[13 : 13 + n].copy())
+        out = diagnostics_many(y[None, :], np.ascontiguousarray(q_cmd), thr, fast.act,
+                               fast.thrust, fast.mass, aero, fast.env, fast.cache)  # fmt: skip
+        return _diag_dicts(*out)[0]
+    return fast.diagnostics(y, q_cmd, thr)
+
+
+__all__ = ["env_trim", "load_env_aircraft", "morph_levers", "set_wind", "start_state"]
