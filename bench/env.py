@@ -21,12 +21,23 @@ draws); the env's own Python is measured with the compiled call stubbed out
 (``env_python_us_per_step``), and the compiled call is split inside numba (table
 evaluations, right-hand sides, the cost of calling it). CPU time is reported beside
 wall time throughout.
+
+Beside jsbgym (the ``bench`` extra; skipped with a note when it is not installed), in the
+same rounds and with the same random-action loop: MorphingGullWing-v1 at its defaults
+(50 Hz) and at the RL recipe's settings (``control_hz=10``, ``action_mode="rate"``,
+agents/hyperparams/ppo.yml), and jsbgym's C172 heading task (5 Hz). For each, beside the
+headline one env (v0, 50 Hz), ``peers`` holds steps/s, the control period, simulated
+seconds per second (steps/s x control period), the resets in its loop, the same with the
+resets' time taken out (the loops beside jsbgym), steps/s over Pendulum-v1's, and our
+simulated seconds per second over jsbgym's. The run's date and the load average at its
+start and end are recorded too.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -63,10 +74,10 @@ class _Timer:
         setattr(self.obj, self.name, self.fn)
 
 
-def _warm_env(seed: int, **kw):
+def _warm_env(seed: int, env_id: str = "MorphingGullWing-v0", **kw):
     """gym.make's env after 20 random-action steps (kernels loaded, trim cached), reset
     with seed; returns (env, rng)."""
-    env = gym.make("MorphingGullWing-v0", **kw)
+    env = gym.make(env_id, **kw)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     for _ in range(20):
@@ -108,13 +119,168 @@ def _summary(rounds: list[tuple[int, float, float]]) -> dict:
     }
 
 
+# --- beside jsbgym: simulated seconds per second ------------------------------------
+
+JSBGYM_ID = "C172-HeadingControlTask-Shaping.STANDARD-NoFG-v0"
+# agents/hyperparams/ppo.yml's MorphingGullWing-v1 entry (the RL recipe's env_kwargs)
+RL_RECIPE_KWARGS = {"actuation": "antisymmetric", "step_diagnostics": False,
+                    "control_hz": 10.0, "episode_s": 35.0, "action_mode": "rate"}  # fmt: skip
+# our loops beside jsbgym, besides the headline one env ("default", v0 at 50 Hz)
+OUR_PEERS = {
+    "ours_v1_default": ("MorphingGullWing-v1", {}),
+    "ours_v1_rl_10hz": ("MorphingGullWing-v1", RL_RECIPE_KWARGS),
+}
+
+
+def _peer_steps(env, rng, steps: int) -> tuple[float, float, int, float]:
+    """:func:`_random_steps`'s loop (a fresh uniform action in [-1, 1] every step, a reset
+    where an episode ends) in the action space's dtype, with the wall time of its resets
+    summed apart: (wall s, CPU s, resets, wall s in resets)."""
+    shape, dtype = env.action_space.shape, env.action_space.dtype
+    resets, in_resets = 0, 0.0
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    for _ in range(steps):
+        a = rng.uniform(-1.0, 1.0, shape).astype(dtype)
+        _, _, te, tr, _ = env.step(a)
+        if te or tr:
+            resets += 1
+            t1 = time.perf_counter()
+            env.reset()
+            in_resets += time.perf_counter() - t1
+    return time.perf_counter() - t0, time.process_time() - c0, resets, in_resets
+
+
+def jsbgym_peer(seed: int):
+    """jsbgym's C172 heading task (``gym.make``, 20 random-action steps taken, reset with
+    ``seed``) and its control period, the agent interaction period (JSBSim steps per agent
+    step over JSBSim's rate: 12 / 60 Hz = 0.2 s), checked against JSBSim's own clock over
+    one step: (env, rng, period s, versions); None, with a printed note, if jsbgym is not
+    importable."""
+    try:
+        import jsbgym  # noqa: F401  (registers its envs)
+    except ImportError as e:
+        print(f"jsbgym peer skipped: jsbgym is not importable ({e}); it is in the bench "
+              "extra: pip install -e '.[bench]'")  # fmt: skip
+        return None
+    from importlib.metadata import PackageNotFoundError, version
+
+    env = gym.make(JSBGYM_ID)
+    u = env.unwrapped
+    period = u.sim_steps_per_agent_step / u.JSBSIM_DT_HZ
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    t0 = u.sim.get_sim_time()
+    env.step(rng.uniform(-1.0, 1.0, env.action_space.shape))
+    clock = u.sim.get_sim_time() - t0
+    if abs(clock - period) > 1e-6 * period:
+        raise RuntimeError(f"jsbgym: one agent step advanced JSBSim by {clock} s, not {period}")
+    _peer_steps(env, rng, 19)
+    env.reset(seed=seed)
+    versions = {}
+    for pkg in ("jsbgym", "jsbsim"):
+        try:
+            versions[pkg] = version(pkg)
+        except PackageNotFoundError:
+            versions[pkg] = None
+    return env, rng, period, versions
+
+
+def peer_summary(out: dict, info: dict, skipped: str | None) -> dict:
+    """The ``peers`` entry: for each loop beside jsbgym its figures (:func:`_summary`),
+    control period, resets and simulated seconds per second (steps/s x control period;
+    median, slowest and fastest round); with resets excluded where the loop timed them;
+    its steps/s over Pendulum-v1's in the same rounds; and the ratio of our simulated
+    seconds per second to jsbgym's (ratio of the medians, and the range of the ratios
+    round by round). ``out``: key -> [(steps, wall, CPU)], with "pendulum" among them;
+    ``info``: key -> dict of the loop's env id, kwargs, period, resets and reset times."""
+    pend = _summary(out["pendulum"])["steps_per_s"]
+    res = {}
+    for key, meta in info.items():
+        r = _summary(out[key])
+        p = meta["control_period_s"]
+        r.update(
+            env_id=meta["env_id"], kwargs=meta.get("kwargs", {}), control_period_s=p,
+            control_hz=1.0 / p, episodes_reset=meta["episodes_reset"],
+            sim_s_per_s=p * r["steps_per_s"], min_sim_s_per_s=p * r["min_steps_per_s"],
+            max_sim_s_per_s=p * r["max_steps_per_s"],
+            steps_per_pendulum_step=r["steps_per_s"] / pend,
+        )  # fmt: skip
+        if "reset_wall" in meta:
+            walls = [w - rw for (_, w, _), rw in zip(out[key], meta["reset_wall"], strict=True)]
+            rates = [n / w for (n, _, _), w in zip(out[key], walls, strict=True)]
+            r["steps_per_s_resets_excluded"] = float(np.median(rates))
+            r["sim_s_per_s_resets_excluded"] = p * r["steps_per_s_resets_excluded"]
+            if meta["episodes_reset"]:
+                r["reset_ms"] = 1e3 * sum(meta["reset_wall"]) / meta["episodes_reset"]
+        if "versions" in meta:
+            r["versions"] = meta["versions"]
+        res[key] = r
+    if skipped is not None:
+        res["jsbgym"] = {"skipped": skipped, "env_id": JSBGYM_ID}
+        return res
+    jr = res["jsbgym"]
+    for key, r in res.items():
+        if key == "jsbgym":
+            continue
+        per_round = [
+            (n * r["control_period_s"] / w) / (m * jr["control_period_s"] / v)
+            for (n, w, _), (m, v, _) in zip(out[key], out["jsbgym"], strict=True)
+        ]
+        r["sim_s_per_s_ratio_to_jsbgym"] = r["sim_s_per_s"] / jr["sim_s_per_s"]
+        r["min_round_ratio_to_jsbgym"] = min(per_round)
+        r["max_round_ratio_to_jsbgym"] = max(per_round)
+        if "sim_s_per_s_resets_excluded" in r:
+            r["sim_s_per_s_ratio_to_jsbgym_resets_excluded"] = (
+                r["sim_s_per_s_resets_excluded"] / jr["sim_s_per_s_resets_excluded"]
+            )
+    return res
+
+
+PEER_LABELS = {
+    "ours_v0_default": "v0, default",
+    "ours_v1_default": "v1, default",
+    "ours_v1_rl_10hz": "v1, RL recipe",
+    "jsbgym": "jsbgym C172",
+}
+
+
+def print_peers(peers: dict) -> None:
+    """The loops beside jsbgym, one line each, and the ratios to jsbgym."""
+    print("beside jsbgym (same rounds): steps/s median round, control period, simulated "
+          "seconds per second; resets in the loop")  # fmt: skip
+    for key, label in PEER_LABELS.items():
+        r = peers.get(key)
+        if r is None:
+            continue
+        if "skipped" in r:
+            print(f"{label:15s} skipped: {r['skipped']}")
+            continue
+        line = (f"{label:15s} {r['steps_per_s']:7.0f} steps/s x {r['control_period_s']:.3f} s "
+                f"= {r['sim_s_per_s']:6.0f} sim s/s [{r['min_sim_s_per_s']:.0f}, "
+                f"{r['max_sim_s_per_s']:.0f}]; {r['episodes_reset']} resets in {r['steps']} "
+                f"steps; {r['steps_per_pendulum_step']:.2f} Pendulum-v1 steps/s")  # fmt: skip
+        if "sim_s_per_s_resets_excluded" in r:
+            line += f"; resets excluded {r['sim_s_per_s_resets_excluded']:.0f} sim s/s"
+        if "sim_s_per_s_ratio_to_jsbgym" in r:
+            line += (f"; {r['sim_s_per_s_ratio_to_jsbgym']:.2f}x jsbgym's (rounds "
+                     f"{r['min_round_ratio_to_jsbgym']:.2f}-"
+                     f"{r['max_round_ratio_to_jsbgym']:.2f}x)")  # fmt: skip
+        print(line)
+
+
 def interleaved(steps: int, seed: int, rounds: int) -> dict:
     """The headline figures: one env and the batched env (N = 64), each at default
     settings and with ``step_diagnostics=True``, and Pendulum-v1, each run in ``rounds``
     rounds taken in turn, with nothing timed inside a round's loop. Each figure is its
     median round: on a shared machine the speed drifts by up to 2x from one second to
     the next, and rounds in turn put every figure through the same drift. Envs persist
-    across rounds (episodes continue and restart as they end)."""
+    across rounds (episodes continue and restart as they end).
+
+    The same rounds time the loops beside jsbgym (``peers``, :func:`peer_summary`):
+    MorphingGullWing-v1 at its defaults (50 Hz) and at the RL recipe's settings (10 Hz,
+    rate actions), then jsbgym's C172 heading task (5 Hz), skipped with a note if jsbgym
+    is not installed; the headline one env (v0, 50 Hz) is among them."""
     per = max(1, steps // rounds)
     env, rng = _warm_env(seed)
     env_d, rng_d = _warm_env(seed, step_diagnostics=True)
@@ -133,8 +299,25 @@ def interleaved(steps: int, seed: int, rounds: int) -> dict:
     pend = gym.make("Pendulum-v1")
     pend.reset(seed=seed)
     pend.action_space.seed(seed)
+    # the loops beside jsbgym: ours at other settings, and jsbgym if it is installed
+    peers, info = {}, {}
+    for key, (env_id, kw) in OUR_PEERS.items():
+        peers[key] = _warm_env(seed, env_id, **kw)
+        info[key] = {"env_id": env_id, "kwargs": dict(kw),
+                     "control_period_s": 1.0 / peers[key][0].unwrapped.control_hz}  # fmt: skip
+    jsb = jsbgym_peer(seed)
+    skipped = None
+    if jsb is None:
+        skipped = "jsbgym is not importable (the bench extra)"
+    else:
+        jenv, jrng, period, versions = jsb
+        peers["jsbgym"] = (jenv, jrng)
+        info["jsbgym"] = {"env_id": JSBGYM_ID, "control_period_s": period,
+                          "versions": versions}  # fmt: skip
+    for meta in info.values():
+        meta.update(episodes_reset=0, reset_wall=[])
     out = {k: [] for k in ("default", "diagnostics", "batched_64", "batched_64_diagnostics",
-                           "pendulum")}  # fmt: skip
+                           "pendulum", *peers)}  # fmt: skip
     resets = {"default": 0, "diagnostics": 0}
     for _ in range(rounds):
         w, c, r = _random_steps(env, rng, per)
@@ -155,9 +338,23 @@ def interleaved(steps: int, seed: int, rounds: int) -> dict:
             if te or tr:
                 pend.reset()
         out["pendulum"].append((4 * per, time.perf_counter() - t0, time.process_time() - c0))
-    for e in (env, env_d, *venvs, pend):
+        for key, (penv, prng) in peers.items():
+            w, c, r, rw = _peer_steps(penv, prng, per)
+            out[key].append((per, w, c))
+            info[key]["episodes_reset"] += r
+            info[key]["reset_wall"].append(rw)
+    for e in (env, env_d, *venvs, pend, *(p[0] for p in peers.values())):
         e.close()
+    # the headline one env (v0, default settings) beside jsbgym too
+    v0 = {"env_id": "MorphingGullWing-v0", "kwargs": {},
+          "control_period_s": 1.0 / env.unwrapped.control_hz,
+          "episodes_reset": resets["default"]}  # fmt: skip
+    info = {"ours_v0_default": v0, **info}
+    peer_out = {k: out.pop(k) for k in peers}
+    peer_out["ours_v0_default"] = out["default"]
+    peer_out["pendulum"] = out["pendulum"]
     res = {k: _summary(v) for k, v in out.items()}
+    res["peers"] = peer_summary(peer_out, info, skipped)
     for k, r in resets.items():
         res[k]["episodes_reset"] = r
     for k in ("batched_64", "batched_64_diagnostics"):
@@ -177,7 +374,8 @@ def run_env(steps: int, seed: int, **kw) -> dict:
     # the physics call: with the table aero one compiled call for the whole step
     # (actuators, RK4, diagnostics, observation, reward terms); else sim.step
     t_adv = _Timer(u, "_fused_call" if u._fuse else "_advance")
-    t_diag = _Timer(u, "_diagnostics")  # diagnostics outside it (not the compiled path)
+    # diagnostics outside it (not the compiled path), where the env has such a method
+    t_diag = _Timer(u, "_diagnostics") if callable(getattr(u, "_diagnostics", None)) else None
     builds0 = sim.fast.n_basis_builds
     wall, cpu, resets = _random_steps(env, rng, steps)
     # resets are outside the per-step split: time them separately
@@ -188,11 +386,12 @@ def run_env(steps: int, seed: int, **kw) -> dict:
         t_reset_total += time.perf_counter() - t1
     reset_s = t_reset_total / 5
     for t in (t_adv, t_build, t_diag, t_exact):
-        t.undo()
+        if t is not None:
+            t.undo()
     aero = t_build.total + t_exact.total
     step_wall = wall - resets * reset_s
     phys_s = t_adv.total
-    diag_s = t_diag.total
+    diag_s = 0.0 if t_diag is None else t_diag.total
     python_s = step_wall - phys_s - diag_s
     out = {
         "steps": steps,
@@ -530,9 +729,14 @@ def main(argv=None):
     if args.memory_child:
         print(json.dumps(memory_child(args.memory_child, args.seed)))
         return None
+    # the run's date and the machine's load (1, 5, 15 min) at its start and end: on a
+    # shared machine the figures are readable against Pendulum-v1 in the same rounds
+    res0 = {"date": time.strftime("%Y-%m-%d", time.gmtime())}
+    if hasattr(os, "getloadavg"):
+        res0["load_average_start"] = list(os.getloadavg())
     # before the batched loops: after numba's parallel loops its idle worker threads
     # compete with the exact path's LAPACK calls (measured: 13 against 106-200 steps/s)
-    res = {"exact_aero": run_exact_aero(max(20, args.steps // 50), args.seed)}
+    res = {**res0, "exact_aero": run_exact_aero(max(20, args.steps // 50), args.seed)}
     res["exact_steps_per_s"] = res["exact_aero"]["steps_per_s"]
     # the headline figures: rounds in turn, nothing timed inside a round's loop
     rd = interleaved(args.steps, args.seed, args.rounds)
@@ -550,6 +754,12 @@ def main(argv=None):
     res["batched_steps_per_cpu_s"] = rd["batched_64"]["steps_per_cpu_s"]
     res["pendulum_steps_per_s"] = rd["pendulum"]["steps_per_s"]
     res["pendulum_steps_per_cpu_s"] = rd["pendulum"]["steps_per_cpu_s"]
+    # beside jsbgym: simulated seconds per second (steps/s x control period)
+    res["peers"] = rd["peers"]
+    res["sim_s_per_s"] = rd["peers"]["ours_v0_default"]["sim_s_per_s"]
+    res["sim_s_per_s_ratio_to_jsbgym"] = rd["peers"]["ours_v0_default"].get(
+        "sim_s_per_s_ratio_to_jsbgym"
+    )
     # the split of a step (timed inside the loop), then inside the compiled call
     res["default"] = run_env(args.steps, args.seed)
     res["diagnostics"] = run_env(args.steps, args.seed, step_diagnostics=True)
@@ -571,6 +781,7 @@ def main(argv=None):
         f"({res['exact_aero']['steps_per_cpu_s']:.0f} per CPU s, "
         f"{res['exact_aero']['basis_builds_per_step']:.2f} bases/step)"
     )
+    print_peers(res["peers"])
     for k in ("default", "diagnostics"):
         r = res[k]
         print(
@@ -611,6 +822,11 @@ def main(argv=None):
     if args.cold:
         res["cold_start"] = cold_start(args.cold)
         print("cold start:", res["cold_start"])
+    if hasattr(os, "getloadavg"):
+        res["load_average_end"] = list(os.getloadavg())
+        print("load average (1, 5, 15 min): start {}, end {}".format(
+            *(", ".join(f"{x:.2f}" for x in res[k])
+              for k in ("load_average_start", "load_average_end"))))  # fmt: skip
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(res, indent=2))

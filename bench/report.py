@@ -286,7 +286,7 @@ def section_env(s: Source) -> list[str]:
     out = [
         "## The environment (`bench/env.py`)",
         "",
-        dated(s),
+        dated(s) + load_note(d),
         "",
         "Default settings, one process, a fresh random action at every step (the wings move "
         "all the time), the default tabulated aero; episodes end and restart throughout. "
@@ -340,7 +340,102 @@ def section_env(s: Source) -> list[str]:
             verdict.append(f"{name} is {where}")
     if verdict:
         out += ["", "At default settings " + "; ".join(verdict) + "."]
+    out += peer_table(s)
     out += split_table(d)
+    return out
+
+
+# the loops beside jsbgym in bench/env.py's ``peers`` entry, in the table's order
+PEER_ROWS = (
+    ("ours_v0_default", "morphgym `MorphingGullWing-v0`, one env, default (the loop above)"),
+    ("ours_v1_default", "morphgym `MorphingGullWing-v1`, one env, default"),
+    ("ours_v1_rl_10hz", "morphgym `MorphingGullWing-v1`, the RL recipe's settings "
+     '(`control_hz=10`, `action_mode="rate"`, antisymmetric, 35 s episodes)'),
+    ("jsbgym", "jsbgym, C172 heading task (`C172-HeadingControlTask-Shaping.STANDARD-NoFG-v0`)"),
+)  # fmt: skip
+# simulated seconds per second at the default control rate, against jsbgym's
+PEER_TARGET = 2.0
+
+
+def load_note(d: dict) -> str:
+    """The load average at the run's start and end, as a sentence (empty if not recorded)."""
+    loads = []
+    for word, key in (("start", "load_average_start"), ("end", "load_average_end")):
+        v = d.get(key)
+        if isinstance(v, list) and len(v) == 3:
+            loads.append(f"{word} " + ", ".join(f"{x:.1f}" for x in v))
+    return f" Load average (1, 5, 15 min) at the run's {' and '.join(loads)}." if loads else ""
+
+
+def peer_table(s: Source) -> list[str]:
+    """Beside jsbgym: simulated seconds per second (bench/env.py's ``peers``)."""
+    d = s.data
+    peers = d.get("peers")
+    if not isinstance(peers, dict) or not peers:
+        return []
+    jsb = peers.get("jsbgym", {})
+    ver = (jsb.get("versions") or {}) if isinstance(jsb, dict) else {}
+    out = [
+        "",
+        "### Beside jsbgym: simulated seconds per second",
+        "",
+        dated(s) + load_note(d),
+        "",
+        "Timed in the same rounds as the loops above, with the same loop (a fresh uniform "
+        "random action in [-1, 1] every step, a reset where an episode ends), one env in one "
+        "process each. Simulated seconds per second = steps/s x the control period (ours "
+        "`1 / control_hz`; jsbgym's the agent interaction period, 12 JSBSim steps at 60 Hz). "
+        "Resets are in the figures, and counted; for the loops that time them apart, the "
+        "figure without them beside it. On a shared machine these figures drift with the "
+        "load: the ratios taken in the same rounds, and each loop's steps/s over "
+        "Pendulum-v1's, are what carry from one run to the next.",
+        "",
+    ]
+    if "skipped" in jsb:
+        out += [f"jsbgym was not timed in this run: {jsb['skipped']}.", ""]
+    elif ver:
+        out += [
+            "Versions: " + ", ".join(f"{k} {v}" for k, v in ver.items() if v) + " (the "
+            "`bench` extra).",
+            "",
+        ]
+    rows = [("loop", "control period", "steps/s, median round",
+             "simulated s per s, median (slowest / fastest round)", "resets (steps)",
+             "simulated s per s, resets excluded", "steps/s over Pendulum-v1's",
+             "simulated s per s over jsbgym's (rounds)")]  # fmt: skip
+    for key, label in PEER_ROWS:
+        r = peers.get(key)
+        if not isinstance(r, dict) or "sim_s_per_s" not in r:
+            continue
+        p = r.get("control_period_s")
+        ratio = r.get("sim_s_per_s_ratio_to_jsbgym")
+        rows.append((
+            label,
+            "-" if p is None else f"{1e3 * p:g} ms ({1 / p:g} Hz)",
+            n0(r.get("steps_per_s")),
+            f"{n0(r.get('sim_s_per_s'))} ({n0(r.get('min_sim_s_per_s'))} / "
+            f"{n0(r.get('max_sim_s_per_s'))})",
+            f"{n0(r.get('episodes_reset'))} ({n0(r.get('steps'))})",
+            n0(r.get("sim_s_per_s_resets_excluded")) if "sim_s_per_s_resets_excluded" in r
+            else "",
+            g(r.get("steps_per_pendulum_step")),
+            "" if ratio is None else f"{g(ratio)}x ({g(r.get('min_round_ratio_to_jsbgym'))}-"
+            f"{g(r.get('max_round_ratio_to_jsbgym'))}x)",
+        ))  # fmt: skip
+    out += table(rows)
+    pend = d.get("pendulum", {}).get("steps_per_s")
+    if pend:
+        out += ["", f"Pendulum-v1 in the same rounds: {n0(pend)} steps/s."]
+    v0 = peers.get("ours_v0_default", {})
+    ratio = v0.get("sim_s_per_s_ratio_to_jsbgym")
+    if ratio is not None:
+        where = "meets" if ratio >= PEER_TARGET else "falls short of"
+        out += [
+            "",
+            f"At the default control rate (50 Hz) one env simulates {n0(v0.get('sim_s_per_s'))} "
+            f"s per second, {g(ratio)}x jsbgym's {n0(jsb.get('sim_s_per_s'))}: it {where} the "
+            f"target of {PEER_TARGET:g}x.",
+        ]
     return out
 
 
@@ -565,8 +660,10 @@ def section_peers(s: Source | None) -> list[str]:
     out = [
         "## Beside its peers",
         "",
-        "Random actions, one process on a 2-core machine. The peers' figures are as reported "
-        "for a machine of this kind, not re-measured here.",
+        "Random actions, one process on a 2-core machine. The rows marked as reported are "
+        "for a machine of this kind, not re-measured here; the control rates differ, so "
+        "steps/s alone does not compare them (simulated seconds per second beside jsbgym: "
+        "above).",
         "",
         "| env | steps/s | aerodynamics and dynamics |",
         "| --- | --- | --- |",
@@ -587,7 +684,15 @@ def section_peers(s: Source | None) -> list[str]:
     for key, label, what in ours:
         if d.get(key):
             out.append(f"| {label} | {n0(d[key].get('steps_per_s'))} | {what} |")
-    out += [f"| {name} | {rate} | {what} |" for name, rate, what in PEERS]
+    jsb = (d.get("peers") or {}).get("jsbgym") or {}
+    if jsb.get("steps_per_s") is not None:
+        ver = (jsb.get("versions") or {}).get("jsbgym")
+        out.append(
+            f"| jsbgym{' ' + ver if ver else ''}, C172 heading task, measured in the same "
+            f"rounds (5 Hz; ours above at 50 Hz) | {n0(jsb['steps_per_s'])} | JSBSim (C++) "
+            "at 60 Hz, table-lookup aerodynamic coefficients, rigid aircraft |"
+        )
+    out += [f"| {name} (as reported) | {rate} | {what} |" for name, rate, what in PEERS]
     if s is not None:
         out += ["", "morphgym's rows: " + dated(s, "measured")]
     return out
