@@ -92,6 +92,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--threads", type=int, default=1, help="torch threads (the env workers use the other core)"
     )
+    p.add_argument(
+        "--env-threads",
+        type=int,
+        default=1,
+        help="numba threads of the batched env's step (more helps only on idle cores)",
+    )
     p.add_argument("--device", default="cpu", help="torch device")
     p.add_argument(
         "--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bar"
@@ -153,8 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     p = build_parser()
     args = p.parse_args(argv)
-    for name in ("timesteps", "n_envs", "eval_freq", "save_freq", "threads", "num_env_runners",
-                 "bc_steps"):  # fmt: skip
+    for name in ("timesteps", "n_envs", "eval_freq", "save_freq", "threads", "env_threads",
+                 "num_env_runners", "bc_steps"):  # fmt: skip
         v = getattr(args, name)
         if v is not None and v < (0 if name == "eval_freq" else 1):
             p.error(f"--{name.replace('_', '-')} {v}: must be >= 1")

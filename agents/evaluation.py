@@ -28,6 +28,7 @@ COLUMNS = (
     ("stop_contacts_per_episode", "stops/ep", "{:.1f}"),
     ("anti_cmd_rate_rms_deg_s", "anti rate RMS deg/s", "{:.1f}"),
     ("gull_travel_deg", "gull travel deg", "{:.0f}"),
+    ("gull_saturated_s", "gull at limit s", "{:.1f}"),
     ("heading_overshoot_deg", "overshoot deg", "{:.1f}"),
     ("settling_time_s", "settle s", "{:.1f}"),
     ("peak_beta_deg", "peak beta deg", "{:.2f}"),

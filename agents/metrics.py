@@ -248,6 +248,7 @@ def aggregate(episodes: list[dict]) -> dict:
         "anti_cmd_rate_rms_deg_s": median("anti_cmd_rate_rms_deg_s"),
         "cmd_rate_rms_deg_s": median("cmd_rate_rms_deg_s"),
         "gull_travel_deg": median("gull_travel_deg"),
+        "gull_saturated_s": median("gull_saturated_s"),
         "heading_overshoot_deg": median("heading_overshoot_deg"),
         "settling_time_s": median("settling_time_s"),
     }

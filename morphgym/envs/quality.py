@@ -143,6 +143,12 @@ def episode_quality(rec: dict, dt: float, gulls: tuple[int, int], crit: SuccessC
     anti_rms = float(_rate_rms(anti[i0:, None], dt)[0])
     anti_rms_all = float(_rate_rms(anti[:, None], dt)[0])
     travel = float(np.abs(np.diff(Q[:, [iL, iR]], axis=0)).sum())
+    # a gull command held at its travel limit (the record's command limits when it has
+    # them, else the stops): the commands are clipped there exactly
+    c_lo = rec.get("cmd_lower", lower)[[iL, iR]]
+    c_hi = rec.get("cmd_upper", upper)[[iL, iR]]
+    G = QC[1:, [iL, iR]]
+    saturated = ((G <= c_lo + 1e-9) | (G >= c_hi - 1e-9)).any(axis=1)
     e = (target - heading_of(Y) + math.pi) % (2.0 * math.pi) - math.pi
     dh = -Y[:, 2] - rec["altitude_ref"]
     if change != 0.0:
@@ -174,6 +180,7 @@ def episode_quality(rec: dict, dt: float, gulls: tuple[int, int], crit: SuccessC
         "anti_cmd_rate_rms_deg_s": deg(anti_rms),
         "anti_cmd_rate_rms_episode_deg_s": deg(anti_rms_all),
         "gull_travel_deg": deg(travel),
+        "gull_saturated_s": float(np.count_nonzero(saturated)) * dt,
         "heading_overshoot_deg": overshoot,
         "settling_time_s": settle,
     }
