@@ -3,7 +3,8 @@
 The env's pieces, one module each: its keywords and their checks
 (:mod:`morphgym.envs.config`), its actions (:mod:`morphgym.envs.actions`), its aircraft,
 trims and wind (:mod:`morphgym.envs.vehicle`), the episode's record, info and termination
-text (:mod:`morphgym.envs.episode`), the task's reference and reward terms
+text (:mod:`morphgym.envs.episode`), its spaces (:mod:`morphgym.envs.spaces`), the
+task's reference and reward terms
 (:mod:`morphgym.envs.tasks`, compiled in :mod:`morphgym.envs._kernels`) and the success
 criterion (:mod:`morphgym.envs.quality`). This module ties them to the physics.
 """
