@@ -425,7 +425,7 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
     from numba import njit
 
     from morphgym.aero.table import table_basis_into
-    from morphgym.dynamics.control_step import table_steps_diag
+    from morphgym.dynamics.control_step import control_step_diag
     from morphgym.dynamics.fast import rhs_into
 
     @njit
@@ -441,14 +441,12 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
             rhs_into(y, qc, 0.5, act, thrust, mass, aero, env, cache, ws, ydot)
 
     @njit
-    def loop_step(Y0, Q, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, cache, envl,
-                  bufs, out, diag_on):  # fmt: skip
+    def loop_step(Y0, Q, thr, h, n_sub, model, src, scr, out, diag_on):
         y = Y0.copy()
         for k in range(Q.shape[0]):
             if k % 50 == 0:
                 y[:] = Y0
-            table_steps_diag(y, Q[k], thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
-                             cache, envl, bufs, diag_on, out)  # fmt: skip
+            control_step_diag(y, Q[k], thr, h, n_sub, model, src, scr, diag_on, out)
 
     env = gym.make("MorphingGullWing-v0")
     u = env.unwrapped
@@ -460,8 +458,7 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
     rng = np.random.default_rng(seed)
     Q = y0[13 : 13 + n] + rng.uniform(-0.1, 0.1, (reps, n))
     out = np.zeros((10, 3))
-    args = (0.5, stp.h, u.substeps, fp.act, fp.thrust, fp.mass, stp.tab, stp.rho, stp.aero,
-            fp.env, fp.cache, fp.envl, stp.bufs, out)  # fmt: skip
+    args = (0.5, stp.h, u.substeps, fp.model, stp.src, stp.scr, out)
     step_us = {}
     for diag_on in (False, True):
         loop_step(y0, Q[:5], *args, diag_on)
@@ -470,7 +467,7 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
         step_us[diag_on] = 1e6 * (time.perf_counter() - t0) / reps
     QF, QM, Jp, cA, Mp, _ = stp.aero
     q = y0[13 : 13 + n].copy()
-    targs = (q, stp.rho, stp.tab, QF, QM, Jp, Mp, stp.bufs[3])
+    targs = (q, stp.rho, stp.tab, QF, QM, Jp, Mp, stp.scr.tws)
     loop_table(5, *targs)
     t0 = time.perf_counter()
     loop_table(reps, *targs)
@@ -478,7 +475,7 @@ def kernel_split(seed: int, reps: int = 3000) -> dict:
     y = y0.copy()
     y[13 + n : 13 + 2 * n] = 0.1  # morph rates: the moving-shape right-hand side
     ydot = np.empty_like(y)
-    rargs = (y, Q[0], fp.act, fp.thrust, fp.mass, stp.aero, fp.env, fp.cache, stp.bufs[0], ydot)
+    rargs = (y, Q[0], fp.act, fp.thrust, fp.mass, stp.aero, fp.env, fp.cache, stp.scr.ws, ydot)
     loop_rhs(5, *rargs)
     t0 = time.perf_counter()
     loop_rhs(reps, *rargs)

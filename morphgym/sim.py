@@ -23,11 +23,14 @@ from morphgym.dynamics.eom import (
     DynamicsConfig,
     Layout,
     MorphingEOM,
+    air_data,
+    air_data_rows,
     dcm_to_euler,
     euler_to_quat,
     quat_to_dcm,
 )
 from morphgym.dynamics.integrators import IntegrationResult, RKMerson, integrate_fixed
+from morphgym.dynamics.status import Status
 
 INTEGRATORS = ("rkm", "rk4")
 
@@ -425,6 +428,7 @@ class Simulator:
             {"full": 0, "inertia_only": 1, "rigid": 2}[self.config.model],
         )  # fmt: skip
         self.final_state: State | None = None  # where the last run ended
+        self.last_status = Status.OK  # how the last run ended (morphgym.dynamics.status)
         self.fast = None
         self.fast_aero = fast_aero
         if integrator == "rk4" and fast:
@@ -469,9 +473,7 @@ class Simulator:
         L = self.layout
         C = quat_to_dcm(y[L.quat] / np.linalg.norm(y[L.quat]))
         v = y[L.V] - C.T @ np.asarray(self.config.wind_e, float)
-        V = float(np.linalg.norm(v))
-        alpha = math.atan2(v[2], v[0])
-        beta = math.asin(max(-1.0, min(1.0, v[1] / V))) if V > 0 else 0.0
+        V, alpha, beta = air_data(float(v[0]), float(v[1]), float(v[2]))
         return alpha, beta, V
 
     def _flight_conditions(self, Y):
@@ -498,42 +500,48 @@ class Simulator:
             1 - 2 * (x * x + y * y),
         )
         v = Y[:, L.V] - Ct @ we
-        V = np.linalg.norm(v, axis=1)
-        alpha = np.arctan2(v[:, 2], v[:, 0])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            beta = np.where(
-                V > 0, np.arcsin(np.clip(v[:, 1] / np.where(V > 0, V, 1.0), -1, 1)), 0.0
-            )
+        V, alpha, beta = air_data_rows(np.ascontiguousarray(v))
         return alpha, beta, V
 
     def _stop_reason(self, t, y) -> str | None:
+        """The text of :meth:`_stop_check`: None inside the envelope."""
+        return self._stop_check(t, y)[1]
+
+    def _stop_check(self, t, y) -> tuple[Status, str | None]:
+        """(status, text) of state y at time t (s) against the validity envelope, the
+        checks of the compiled path's :func:`morphgym.dynamics.fast.outside` in its
+        order: (Status.OK, None) inside."""
         L = self.layout
         if not np.all(np.abs(y) < 1e100):  # as the compiled path's check (fast._finite)
-            return "diverged: non-finite state"
+            return Status.DIVERGED, "diverged: non-finite state"
         env = self.envelope
         w = float(np.linalg.norm(y[L.w]))
         if w > env.omega_max:
-            return (
+            return Status.OMEGA, (
                 f"left envelope: |omega_b| = {w:.2f} rad/s > {env.omega_max} rad/s at t={t:.4f} s"
             )
         if not self.config.aero:
-            return None
+            return Status.OK, None
         alpha, beta, V = self._flight_condition(y)
         if V < env.airspeed_min:
-            return f"left envelope: airspeed {V:.2f} m/s < {env.airspeed_min} m/s at t={t:.4f} s"
+            return Status.AIRSPEED, (
+                f"left envelope: airspeed {V:.2f} m/s < {env.airspeed_min} m/s at t={t:.4f} s"
+            )
         if V > env.airspeed_max:
-            return f"left envelope: airspeed {V:.2f} m/s > {env.airspeed_max} m/s at t={t:.4f} s"
+            return Status.AIRSPEED, (
+                f"left envelope: airspeed {V:.2f} m/s > {env.airspeed_max} m/s at t={t:.4f} s"
+            )
         if abs(math.degrees(alpha)) > env.alpha_max_deg:
-            return (
+            return Status.ALPHA, (
                 f"left envelope: alpha {math.degrees(alpha):.2f} deg beyond "
                 f"+-{env.alpha_max_deg} deg at t={t:.4f} s"
             )
         if abs(math.degrees(beta)) > env.beta_max_deg:
-            return (
+            return Status.BETA, (
                 f"left envelope: beta {math.degrees(beta):.2f} deg beyond "
                 f"+-{env.beta_max_deg} deg at t={t:.4f} s"
             )
-        return None
+        return Status.OK, None
 
     def _post_step(self, t, y, q_cmd=None):
         """After each accepted step: unit quaternion, hard stops, and an actuator that
@@ -613,6 +621,7 @@ class Simulator:
         self._commands_at(cmd_fn, state.t, base_q, base_thr)  # validates names early
         y0 = state.vector()
         reason0 = self._stop_reason(state.t, y0)
+        self.last_status = Status.OK
         if reason0 is not None:
             raise ValueError(f"initial state outside the model's envelope: {reason0}")
         eom = self.eom
@@ -631,6 +640,14 @@ class Simulator:
             _, diag = eom.evaluate(t, y, q_c, thr, diagnostics=True)
             outs.append((t, y.copy(), q_c, thr, diag))
 
+        stopped_by = []  # the status of the envelope check that stopped the run
+
+        def stop(t, y):
+            code, why = self._stop_check(t, y)
+            if why is not None:
+                stopped_by.append(code)
+            return why
+
         n0 = eom.n_evals
         b0 = self.vlm.n_matrix_builds if self.vlm is not None else 0
         t0 = time.perf_counter()
@@ -645,7 +662,7 @@ class Simulator:
                 state.t + t_end,
                 dt_out=dt_out,
                 callback=None,
-                stop=self._stop_reason,
+                stop=stop,
                 post_step=post_step,
             )
         elif self.fast is not None:
@@ -663,13 +680,16 @@ class Simulator:
                 outs if record else None,
             )  # fmt: skip
         else:
-            res = self._run_rk4(state.t, y0, float(t_end), dt_out, cmd_fn, base_q, base_thr)
+            res = self._run_rk4(state.t, y0, float(t_end), dt_out, cmd_fn, base_q, base_thr, stop)
         # the integrator lands on the dt_out grid; diagnostics are evaluated there afterwards
         # (one extra right-hand side per output, none on the integration path)
         if record and self.fast is None:
             for t, y in zip(res.t_out, res.y_out, strict=True):
                 record_output(t, y)
         wall = time.perf_counter() - t0
+        if self.fast is None and res.status != "ok":
+            # the envelope check that stopped the run, else the integrator itself
+            self.last_status = stopped_by[-1] if stopped_by else Status.INTEGRATOR
         self.last_result = res
         self.final_state = self._state_from(
             res.t_final, res.y_final, state, cmd_fn, base_q, base_thr
@@ -693,7 +713,7 @@ class Simulator:
             float(thr),
         )
 
-    def _run_rk4(self, t0, y0, T, dt_out, cmd_fn, base_q, base_thr):
+    def _run_rk4(self, t0, y0, T, dt_out, cmd_fn, base_q, base_thr, stop):
         """Exact fixed-step RK4: like the compiled path, the commands are held over each
         output interval (read at its start, not at every stage, so that a command that
         changes at an output time cannot leak into the last stage before it)."""
@@ -706,7 +726,7 @@ class Simulator:
             q_c, thr = self._commands_at(cmd_fn, t, base_q, base_thr)
             res = integrate_fixed(
                 lambda tt, yy, q_c=q_c, thr=thr: eom.evaluate(tt, yy, q_c, thr),
-                t, y, t1, self.dt, dt_out=t1 - t, stop=self._stop_reason,
+                t, y, t1, self.dt, dt_out=t1 - t, stop=stop,
                 post_step=lambda tt, yy, q_c=q_c: self._post_step(tt, yy, q_c),
             )  # fmt: skip
             n_steps += res.n_accepted
@@ -779,12 +799,17 @@ class Simulator:
                                 outs.append((times[i], Y[i].copy(), nq, nthr, dg))
                     y, t = Y[done - 1].copy(), times[done - 1]
                 n_steps += done * n_sub
-                if code:  # diverged (1) or left the envelope (2) inside interval k + done
+                if code != Status.OK:  # diverged or left the envelope in interval k + done
                     n_steps += j
                     kk = k + done
                     t = t0 + (kk + 1) * T / n_out if j == n_sub else t0 + kk * T / n_out + j * h
                     y = y_last.copy()
-                    status = stop_status(t, y) if code == 2 else "diverged: non-finite state"
+                    self.last_status = Status(code)
+                    status = (
+                        "diverged: non-finite state"
+                        if code == Status.DIVERGED
+                        else stop_status(t, y)
+                    )
                     ts.append(t)
                     ys.append(y.copy())
                     rec(t, y)
@@ -798,13 +823,15 @@ class Simulator:
             ts.append(t)
             ys.append(y.copy())
             rec(t, y)
-            if code == 3:
+            if code == Status.DIVERGED:
+                self.last_status = Status.DIVERGED
                 status = "diverged: non-finite state"
                 break
-            reason = self._stop_reason(t, y) if code == 0 else None
-            if code == 4 or reason:
-                diverged = reason is not None and reason.startswith("diverged")
-                status = reason if diverged else stop_status(t, y)
+            # the Python check as well (the same checks, in case of a last-bit difference)
+            code_py, reason = self._stop_check(t, y) if code == Status.OK else (code, None)
+            if code != Status.OK or reason:
+                self.last_status = Status(code if code != Status.OK else code_py)
+                status = reason if code_py == Status.DIVERGED else stop_status(t, y)
                 break
             k += 1
         return _fixed_step_result(ts, ys, n_steps, status, t, y)

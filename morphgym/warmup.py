@@ -327,7 +327,7 @@ def _stages():
         p = _env_parts()
         N, n, na, ny, cap = 2, p["n"], p["na"], p["y"].shape[0], 4
         s = BatchTableStepper(p["sim"], N, p["sim"].fast.table, mesh="coarse")
-        one, fp = s.single, s.single.fp
+        one = s.single
 
         def rows(*shape, dtype=float):
             return np.zeros((N, *shape), dtype)
@@ -343,10 +343,9 @@ def _stages():
         run = np.ones(N, dtype=bool)
         K.fused_steps_batch(
             run, np.full((N, na), 0.1), QT, p["B"], p["q_lo"], p["q_hi"], THT, THROTTLE_SCALE,
-            PREV, AC, CMD, Y, T, T0, PRF, 0.02, one.h, 1, fp.act, fp.thrust, fp.mass, one.tab,
-            one.rho, one.aero[3], True, fp.env, fp.envl, s.B, True, D, PAR, p["wind"],
-            p["q_mid"], p["q_half"], p["lever"], OBS, AUX, TERMS, RY, RQC, RTHR, RW, RT,
-            KK + 1, OI, OF,
+            PREV, AC, CMD, Y, T, T0, PRF, 0.02, one.h, 1, one.fp.model, one.src, s.B, True,
+            D, PAR, p["wind"], p["q_mid"], p["q_half"], p["lever"], OBS, AUX, TERMS, RY, RQC,
+            RTHR, RW, RT, KK + 1, OI, OF,
         )  # fmt: skip
         flags = [np.zeros(N, dtype=bool) for _ in range(3)]
         PEAK, INTOL, elapsed = rows(), rows(dtype=np.int64), rows(dtype=np.int64)

@@ -14,120 +14,69 @@ import numba
 import numpy as np
 from numba import get_thread_id, njit, prange
 
-from morphgym.aero.table import packed_size, table_basis_into, table_workspace
-from morphgym.dynamics.actuators import pdot_into
+from morphgym.aero.table import packed_size
 from morphgym.dynamics.eom import eom_diag_into
-from morphgym.dynamics.fast import FastPath, _checked_step, _mid_into, rhs_into, workspace
+from morphgym.dynamics.fast import (
+    FastPath,
+    _table_basis_at,
+    control_step,
+    rhs_into,
+    step_scratch,
+)
 from morphgym.dynamics.mass import mass_scratch_rows
+from morphgym.dynamics.records import (
+    EMPTY_TABLE,
+    TABLE,
+    Actuators,
+    AeroSource,
+    Basis,
+    Environment,
+    Limits,
+    MassArrays,
+    Scratch,
+    Segment,
+    StepModel,
+    Table,
+    Thrust,
+    Workspace,
+    empty_segment,
+)
 
 
 @njit(cache=True)
-def table_steps(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, cache, envl,
-                bufs):  # fmt: skip
-    """n_sub RK4 steps of y (in place) with commands qc, throttle thr, step h (s).
-
-    aero = (QF, QM, Jp, cA, Mp, on) whose QF, QM, Jp, Mp are overwritten with the
-    table's basis at each substep's mid-step shape; bufs = :func:`step_buffers`.
-    Returns (code, steps done): 0 all done; 3 a non-finite state (y the last finite
-    one); 4 y left the envelope (envl) at the last step done.
-    """
-    n = qc.shape[0]
-    QF, QM, Jp, cA, Mp, on = aero
-    ws, ks, y_new, tws, qmid, last, pd = bufs
-    for j in range(n_sub):
-        if on:
-            q = y[13 : 13 + n]
-            p = y[13 + n : 13 + 2 * n]
-            pdot_into(q, p, qc, act[0], act[1], act[2], act[3], act[4], pd)
-            _mid_into(q, p, pd, h, act[2], act[3], qmid)
-            same = last[n] == 1.0
-            for i in range(n):
-                if qmid[i] != last[i]:
-                    same = False
-            if not same:  # a held shape keeps its basis
-                table_basis_into(qmid, rho, tab, QF, QM, Jp, Mp, tws)
-                for i in range(n):
-                    last[i] = qmid[i]
-                last[n] = 1.0
-        c = _checked_step(y, qc, thr, h, act, thrust, mass, aero, env, cache, envl, ws, ks,
-                          y_new)  # fmt: skip
-        if c == 3:
-            return 3, j
-        if c == 4:
-            return 4, j + 1
-    return 0, n_sub
-
-
-@njit(cache=True)
-def table_diag_into(y, qc, thr, act, thrust, mass, tab, rho, aero, env, cache, bufs, out):
+def table_diag_into(y, qc, thr, model, src, scr, out):
     """The diagnostics of state y from the table's basis at y's own shape: out (10, 3)
     rows M1..M4, F1..F4 (N m, N, body axes), F_aero_b (N), M_aero_b (N m).
 
-    The basis is left in aero and marked as that of y's shape, so that a held shape's
-    next step reuses it (:func:`table_steps`)."""
+    The basis is left in src.basis and marked as that of y's shape, so that a held
+    shape's next step reuses it (:func:`~morphgym.dynamics.fast.control_step`)."""
     n = qc.shape[0]
-    QF, QM, Jp, cA, Mp, on = aero
-    ws, ks, y_new, tws, qmid, last, pd = bufs
-    if on:
-        q = y[13 : 13 + n]
-        same = last[n] == 1.0
+    basis = src.basis
+    if basis.on:
         for i in range(n):
-            if q[i] != last[i]:
-                same = False
-        if not same:
-            for i in range(n):
-                qmid[i] = q[i]
-            table_basis_into(qmid, rho, tab, QF, QM, Jp, Mp, tws)
-            for i in range(n):
-                last[i] = q[i]
-            last[n] = 1.0
-    ydot = ks[0]
-    rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot)
-    pdot, vec, Jdot, C, x, loads, mscr, pscr, need = ws
-    eom_diag_into(mass[9], Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10], y[10:13],
-                  ydot[7:10], ydot[10:13], out)  # fmt: skip
+            scr.qmid[i] = y[13 + i]
+        _table_basis_at(scr.qmid, src, scr)
+    ydot = scr.ks[0]
+    ws = scr.ws
+    rhs_into(y, qc, thr, model.act, model.thrust, model.mass, basis, model.env, (scr.X, scr.Jo),
+             ws, ydot)  # fmt: skip
+    vec = ws.vec
+    eom_diag_into(model.mass.m_tot, ws.Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10],
+                  y[10:13], ydot[7:10], ydot[10:13], out)  # fmt: skip
     for a in range(3):
-        out[8, a] = loads[0, a]
-        out[9, a] = loads[1, a]
+        out[8, a] = ws.loads[0, a]
+        out[9, a] = ws.loads[1, a]
 
 
 @njit(cache=True)
-def table_steps_diag(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, cache, envl,
-                     bufs, diag_on, out):  # fmt: skip
-    """:func:`table_steps`, then (diag_on, and y finite) :func:`table_diag_into` at the
-    state reached: one compiled call for the env's control step."""
-    code, done = table_steps(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
-                             cache, envl, bufs)  # fmt: skip
+def control_step_diag(y, qc, thr, h, n_sub, model, src, scr, diag_on, out):
+    """:func:`~morphgym.dynamics.fast.control_step`, then (diag_on) :func:`table_diag_into`
+    at the state reached: the env's physics in one compiled call. Returns (status,
+    substeps done)."""
+    code, done = control_step(y, qc, thr, h, n_sub, model, src, scr)
     if diag_on:
-        table_diag_into(y, qc, thr, act, thrust, mass, tab, rho, aero, env, cache, bufs, out)
+        table_diag_into(y, qc, thr, model, src, scr, out)
     return code, done
-
-
-@njit(cache=True)
-def table_steps_diag_own(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env, envl,
-                         last, diag_on, out):  # fmt: skip
-    """:func:`table_steps_diag` with its scratch allocated here: a dozen small arrays
-    cost less to allocate than to pass in from Python (each array argument is unboxed
-    per call). last (n + 1,): the shape whose basis aero holds and a valid flag, kept
-    between calls."""
-    n = qc.shape[0]
-    L = mass[4].shape[0]
-    ny = y.shape[0]
-    bufs = (workspace(n, mass[0].shape[0] + 1, aero[3].shape[0]), np.empty((5, ny)), np.empty(ny),
-            table_workspace(n, 3 * (6 + n) * (7 + n)), np.empty(n), last, np.empty(n))  # fmt: skip
-    cache = (np.empty((L, 3)), np.empty((3, 3)))
-    return table_steps_diag(y, qc, thr, h, n_sub, act, thrust, mass, tab, rho, aero, env,
-                            cache, envl, bufs, diag_on, out)  # fmt: skip
-
-
-def step_buffers(n, ny, K, nb, P):
-    """Scratch of :func:`table_steps` (fast.workspace, RK4 stages, the new state, table
-    workspace, mid-step shape, last tabulated shape + valid flag, pdot); nb bodies, P
-    parasite-drag panels."""
-    return (
-        workspace(n, nb, P), np.empty((5, ny)), np.empty(ny), table_workspace(n, packed_size(K)),
-        np.empty(n), np.zeros(n + 1), np.empty(n),
-    )  # fmt: skip
 
 
 class TableStepper:
@@ -163,65 +112,69 @@ class TableStepper:
             self.rho = float(sim.config.rho)
             P = self.table.cA1.shape[0]
             # the table's own panel order (AeroTable.perm); QF, QM: upper triangles
-            self.aero = (
+            self.aero = Basis(
                 np.zeros((3, K, K)), np.zeros((3, K, K)), np.zeros((3, self.n, P)),
                 self.rho * self.table.cA1_eval, np.zeros((3, P)), True,
             )  # fmt: skip
-            self.tab = self.table.arrays
+            self.tab = Table(*self.table.arrays)
         else:
             self.table = None
             self.rho = 0.0
             self.aero = fp._aero
-            self.tab = _EMPTY_TAB
-        ny = 14 + 2 * self.n
-        self.bufs = step_buffers(self.n, ny, K, fp.mass[0].shape[0] + 1, self.aero[3].shape[0])
+            self.tab = EMPTY_TABLE
+        # the table's aero source: its basis and the shape it holds (kept between calls)
+        self.src = AeroSource(TABLE, self.aero, self.tab, self.rho, np.zeros(self.n + 1),
+                              empty_segment(self.aero, self.n), 0.0)  # fmt: skip
+        self.scr = step_scratch(self.n, fp.mass.parent.shape[0] + 1, self.aero.cA.shape[0],
+                                fp.mass.X0.shape[0], packed_size(K))  # fmt: skip
 
     def step_diag(self, y, qc, thr, n_sub, out, diag_on=True):
         """:meth:`step` and, with ``diag_on``, the diagnostics at the state reached into
-        out (10, 3) (:func:`table_diag_into`); returns (code, steps done)."""
-        fp = self.fp
-        return table_steps_diag_own(
-            y, qc, float(thr), self.h, int(n_sub), fp.act, fp.thrust, fp.mass, self.tab,
-            self.rho, self.aero, fp.env, fp.envl, self.bufs[5], bool(diag_on), out,
-        )  # fmt: skip
+        out (10, 3) (:func:`table_diag_into`); returns (status, steps done)."""
+        return control_step_diag(y, qc, float(thr), self.h, int(n_sub), self.fp.model, self.src,
+                                 self.scr, bool(diag_on), out)  # fmt: skip
 
     def step(self, y, qc, thr, n_sub, h=None):
         """Advance y (ny,) in place by n_sub RK4 steps of h (default: the Simulator's
-        dt); returns (code, steps done)."""
-        fp = self.fp
+        dt); returns (status, steps done)."""
         h = self.h if h is None else float(h)
-        return table_steps(
-            y, qc, float(thr), h, int(n_sub), fp.act, fp.thrust, fp.mass, self.tab,
-            self.rho, self.aero, fp.env, fp.cache, fp.envl, self.bufs,
-        )  # fmt: skip
+        return control_step(y, qc, float(thr), h, int(n_sub), self.fp.model, self.src, self.scr)
 
 
 @njit(cache=True, parallel=True)
-def table_steps_batch(Y, QC, THR, h, n_sub, act, thrust, mass, tab, rho, cA, on, env, envl,
-                      B, codes, done, diag_on, D):  # fmt: skip
-    """:func:`table_steps_diag` for N aircraft at once (rows of Y (N, ny), QC (N, n), THR
-    (N,)), in parallel over the rows; codes, done (N,) int64 receive each row's result,
-    D (N, 10, 3) its diagnostics (diag_on).
+def table_steps_batch(Y, QC, THR, h, n_sub, model, src, B, out, diag_on, D):
+    """:func:`control_step_diag` for N aircraft at once (rows of Y (N, ny), QC (N, n), THR
+    (N,)), in parallel over the rows; out (N, 2) int64 receives each row's (status,
+    substeps done), D (N, 10, 3) its diagnostics (diag_on).
 
-    B = :func:`batch_buffers`: the scratch (aero basis, mass cache, RK4 stages) of each
-    numba thread, which runs its rows one after another. A row's arithmetic is
-    exactly that of a single :class:`TableStepper`: no scratch carries anything from
-    one row to the next but the basis of the last shape, which is that shape's."""
-    # a parallel loop cannot capture a nested tuple: the body moments travel apart
-    m12 = mass[:12]
-    bm0, bm1, bm2 = mass[12]
+    model, src: the single step's records (src of kind TABLE); B = :func:`batch_buffers`:
+    the scratch (aero basis, mass cache, RK4 stages) of each numba thread, which runs
+    its rows one after another. A row's arithmetic is exactly that of a single
+    :class:`TableStepper`: no scratch carries anything from one row to the next but the
+    basis of the last shape, which is that shape's."""
+    # a parallel loop cannot capture a nested record: its flat parts travel apart and
+    # each row builds its own records from them
+    act, thrust, env, limits = model.act, model.thrust, model.env, model.limits
+    ms = model.mass
+    parent, axis, hinge, gains, X0, body = ms.parent, ms.axis, ms.hinge, ms.gains, ms.X0, ms.body
+    m, coupled, delta, m_tot, J_ref, variant = ms.m, ms.coupled, ms.delta, ms.m_tot, ms.J_ref, \
+        ms.model  # fmt: skip
+    bm0, bm1, bm2 = ms.bm
+    table, rho, cA, seg = src.table, src.rho, src.basis.cA, src.seg
     for k in prange(Y.shape[0]):
-        mass_k = m12 + ((bm0, bm1, bm2),)
-        aero, cache, bufs = thread_buffers(B, get_thread_id(), cA, on)
-        c, d = table_steps_diag(Y[k], QC[k], THR[k], h, n_sub, act, thrust, mass_k, tab, rho,
-                                aero, env, cache, envl, bufs, diag_on, D[k])  # fmt: skip
-        codes[k] = c
-        done[k] = d
+        mass_k = MassArrays(parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref,
+                            variant, (bm0, bm1, bm2))  # fmt: skip
+        model_k = StepModel(act, thrust, mass_k, env, limits)
+        src_k, scr_k = thread_scratch(B, get_thread_id(), table, rho, cA, seg)
+        c, d = control_step_diag(Y[k], QC[k], THR[k], h, n_sub, model_k, src_k, scr_k, diag_on,
+                                 D[k])  # fmt: skip
+        out[k, 0] = c
+        out[k, 1] = d
 
 
 def batch_buffers(N, n, L, ny, K, P, nb):
     """The scratch of :func:`table_steps_batch` and the batched env's kernel for N numba
-    threads (:func:`thread_buffers` picks a thread's; nb bodies). Per thread, not per
+    threads (:func:`thread_scratch` picks a thread's; nb bodies). Per thread, not per
     row: the rows' arithmetic needs no memory of its own between steps, and 64 rows'
     scratch (~30 KB each) would not stay in the cores' caches between vector steps."""
     z = np.zeros
@@ -237,16 +190,16 @@ def batch_buffers(N, n, L, ny, K, P, nb):
 
 
 @njit(cache=True)
-def thread_buffers(B, t, cA, on):
-    """(aero, cache, bufs) of :func:`table_steps_diag` from row t of the
-    :func:`batch_buffers` B (thread t's scratch)."""
+def thread_scratch(B, t, table, rho, cA, seg):
+    """(src, scr) of :func:`control_step_diag` from row t of the :func:`batch_buffers` B
+    (thread t's scratch): the TABLE source with thread t's basis, and its Scratch."""
     (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, mscr, pscr, need, ks, yn, W, J0, acc,
      qmid, last, pd) = B  # fmt: skip
-    aero = (QF[t], QM[t], Jp[t], cA, Mp[t], on)
-    cache = (X[t], Jo[t])
-    ws = (pd0[t], vec[t], Jdot[t], C[t], x[t], loads[t], mscr[t], pscr[t], need[t])
-    bufs = (ws, ks[t], yn[t], (W[t], J0[t], acc[t]), qmid[t], last[t], pd[t])
-    return aero, cache, bufs
+    src = AeroSource(TABLE, Basis(QF[t], QM[t], Jp[t], cA, Mp[t], True), table, rho, last[t], seg,
+                     0.0)  # fmt: skip
+    ws = Workspace(pd0[t], vec[t], Jdot[t], C[t], x[t], loads[t], mscr[t], pscr[t], need[t])
+    scr = Scratch(ws, ks[t], yn[t], (W[t], J0[t], acc[t]), qmid[t], pd[t], X[t], Jo[t])
+    return src, scr
 
 
 class BatchTableStepper:
@@ -268,11 +221,10 @@ class BatchTableStepper:
         fp = single.fp
         n = single.n
         K = 6 + n
-        L, P, nb = fp.mass[4].shape[0], single.table.cA1.shape[0], fp.mass[0].shape[0] + 1
+        L, P, nb = fp.mass.X0.shape[0], single.table.cA1.shape[0], fp.mass.parent.shape[0] + 1
         # one scratch per numba thread (thread ids stay below NUMBA_NUM_THREADS)
         self.B = batch_buffers(numba.config.NUMBA_NUM_THREADS, n, L, 14 + 2 * n, K, P, nb)
-        self.codes = np.zeros(self.N, dtype=np.int64)
-        self.done = np.zeros(self.N, dtype=np.int64)
+        self.out = np.zeros((self.N, 2), dtype=np.int64)
         self.diag = np.zeros((self.N, 10, 3))
 
     def step(self, Y, QC, THR, n_sub, diag_on=False):
@@ -280,19 +232,17 @@ class BatchTableStepper:
         With ``diag_on``, :attr:`diag` (N, 10, 3) receives each row's diagnostics
         (:func:`table_diag_into`)."""
         s = self.single
-        fp = s.fp
-        table_steps_batch(
-            Y, QC, THR, s.h, int(n_sub), fp.act, fp.thrust, fp.mass, s.tab, s.rho, s.aero[3],
-            True, fp.env, fp.envl, self.B, self.codes, self.done, bool(diag_on), self.diag,
-        )  # fmt: skip
-        return self.codes, self.done
+        table_steps_batch(Y, QC, THR, s.h, int(n_sub), s.fp.model, s.src, self.B, self.out,
+                          bool(diag_on), self.diag)  # fmt: skip
+        return self.out[:, 0], self.out[:, 1]
 
 
 class TableFastPath(FastPath):
     """The compiled RK4 path with the tabulated aero (``aero="table"``).
 
     Every step, held or moving, takes the table's basis at its mid-step shape
-    (:func:`table_steps`); no lattice basis is built after the table exists.
+    (:func:`~morphgym.dynamics.fast.control_step`); no lattice basis is built after the
+    table exists.
     The diagnostics use the table's basis at the state's own shape. The parent
     :class:`~morphgym.dynamics.fast.FastPath` (exact bases at knots) is the
     ``aero="exact"`` path.
@@ -310,7 +260,7 @@ class TableFastPath(FastPath):
         # the compiled step's layout (panel order, upper triangles): sim.step on this
         # path equals the env's compiled step bit for bit
         QF, QM, Jp, cA, Mp = self.table.basis_eval(q, self.rho)
-        return (QF, QM, Jp, cA, Mp, True)
+        return Basis(QF, QM, Jp, cA, Mp, True)
 
     def advance(self, y, qc, thr, h, n_steps):
         """As :meth:`FastPath.advance`: (y, steps done, code 0 / 3 / 4)."""
@@ -320,14 +270,6 @@ class TableFastPath(FastPath):
         return y, done, code
 
 
-_EMPTY_TAB = (
-    np.zeros(4), np.zeros(2, dtype=np.int64), np.zeros((0, 1), dtype=np.float32),
-    np.zeros((0, 2), dtype=np.int64),
-    np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64),
-    np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((3, 0)),
-)  # fmt: skip
-
-
 # ------------------------------------------------------------------ packed arguments
 # Calling a compiled function from Python type-checks and unboxes every array it is
 # given (about 0.3 us each on this machine); the control step's model is ~37 arrays.
@@ -335,12 +277,12 @@ _EMPTY_TAB = (
 # which pack_unpack rebuilds the same tuples inside the compiled code (views, no copies).
 def pack_step_model(stepper) -> tuple:
     """(F, Ix, U8, T32, meta, S): the compiled step's model of a :class:`TableStepper`
-    (act, thrust, mass, tab, aero with its own basis scratch, envl, the last-shape
-    record, and the step's scratch: :func:`step_buffers` and the mass cache) packed
+    (the StepModel, the table and a basis scratch of its own, the last-shape record,
+    and the step's Scratch) packed
     for :func:`unpack_step_model`. The wind is not in it: the callers pass their own
     (so that a changed wind needs no repacking)."""
     fp = stepper.fp
-    act, thrust, mass, env, envl = fp.act, fp.thrust, fp.mass, fp.env, fp.envl
+    act, thrust, mass, env, envl = fp.model
     parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref, model, bm = mass
     nodes, noff, T, pairs, poff, umap, pptr, PT, ptoff, Mp0 = stepper.tab
     QF, QM, Jp, cA, Mp, on = stepper.aero
@@ -377,9 +319,9 @@ def _cut(F, o, k):
 
 @njit(cache=True)
 def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
-    """The tuples of :func:`pack_step_model` rebuilt as views: (act, thrust, mass, tab,
-    aero, env, envl, cache, bufs, rho), env with the given wind_e; cache and bufs the
-    scratch of :func:`table_steps_diag` (one stencil accumulator allocated here)."""
+    """The records of :func:`pack_step_model` rebuilt as views: (StepModel with the
+    given wind_e, the TABLE AeroSource, the Scratch of :func:`control_step_diag`; one
+    stencil accumulator allocated here)."""
     n, nj, L, nb, K, P, nn, npair, numap, nPT, model, on, cr, cc = (
         meta[0], meta[1], meta[2], meta[3], meta[4], meta[5], meta[6], meta[7], meta[8],
         meta[9], meta[10], meta[11], meta[12], meta[13],
@@ -464,16 +406,19 @@ def unpack_step_model(F, Ix, U8, T32, meta, S, wind_e):
     J0, i = _cut(Ix, i, n)
     coupled = U8[: cr * cc].reshape((cr, cc))
     need = U8[cr * cc : cr * cc + n]
-    ws = (pdot, vec, Jdot, C, xin, loads, mscr, pscr, need)
+    ws = Workspace(pdot, vec, Jdot, C, xin, loads, mscr, pscr, need)
     tws = (W, J0, np.empty(3 * K * (K + 1), dtype=np.float32))
-    bufs = (ws, ks, y_new, tws, qmid, last, pd)
-    cache = (Xc, Jo)
-    act = (a0, a1, a2, a3, a4)
-    thrust = (S[0], S[1], dir_b, point_b)
-    mass = (parent, axis, hinge, gains, X0, body, m, coupled, S[2], S[3], J_ref, model,
-            (bm0, bm1, bm2))  # fmt: skip
-    tab = (nodes, noff, T32, pairs, poff, umap, pptr, PT, ptoff, Mp0)
-    aero = (QF, QM, Jp, cA, Mp, on != 0)
-    env = (g_e, wind_e, S[4] != 0.0, S[5] != 0.0)
-    envl = (S[6], S[7], S[8], S[9], S[10], S[11] != 0.0)
-    return act, thrust, mass, tab, aero, env, envl, cache, bufs, S[12]
+    scr = Scratch(ws, ks, y_new, tws, qmid, pd, Xc, Jo)
+    act = Actuators(a0, a1, a2, a3, a4)
+    thrust = Thrust(S[0], S[1], dir_b, point_b)
+    mass = MassArrays(parent, axis, hinge, gains, X0, body, m, coupled, S[2], S[3], J_ref, model,
+                      (bm0, bm1, bm2))  # fmt: skip
+    env = Environment(g_e, wind_e, S[4] != 0.0, S[5] != 0.0)
+    limits = Limits(S[6], S[7], S[8], S[9], S[10], S[11] != 0.0)
+    basis = Basis(QF, QM, Jp, cA, Mp, on != 0)
+    # the knot segment is not read by a TABLE source: views of the basis stand in for it
+    seg = Segment(pd.reshape((1, n)), QF.reshape((1, 3, K, K)), QM.reshape((1, 3, K, K)),
+                  Jp.reshape((1, 3, n, P)), cA, Mp.reshape((1, 3, P)))  # fmt: skip
+    table = Table(nodes, noff, T32, pairs, poff, umap, pptr, PT, ptoff, Mp0)
+    src = AeroSource(TABLE, basis, table, S[12], last, seg, 0.0)
+    return StepModel(act, thrust, mass, env, limits), src, scr

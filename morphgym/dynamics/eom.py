@@ -31,6 +31,7 @@ morphing velocity.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,6 +123,30 @@ def dcm_entries(w, x, y, z):
         2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
         2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
     )  # fmt: skip
+
+
+@njit(cache=True)
+def air_data(u, v, w):
+    """Airspeed V (m/s), angle of attack alpha and sideslip beta (rad) of the
+    air-relative velocity (u, v, w) in body axes (m/s): V = |v_b|, alpha =
+    atan2(w, u), beta = asin(v / V) (0 at V = 0). The one definition, for the
+    envelope checks, the observation and the history."""
+    V = math.sqrt(u * u + v * v + w * w)
+    alpha = math.atan2(w, u)
+    beta = math.asin(max(-1.0, min(1.0, v / V))) if V > 0.0 else 0.0
+    return V, alpha, beta
+
+
+@njit(cache=True)
+def air_data_rows(v):
+    """:func:`air_data` of each row of v (K, 3): (V, alpha, beta), each (K,)."""
+    K = v.shape[0]
+    V = np.empty(K)
+    alpha = np.empty(K)
+    beta = np.empty(K)
+    for k in range(K):
+        V[k], alpha[k], beta[k] = air_data(v[k, 0], v[k, 1], v[k, 2])
+    return V, alpha, beta
 
 
 @njit(cache=True)

@@ -24,8 +24,10 @@ import numpy as np
 from numba import njit
 
 from morphgym.aero.basis import basis_loads_ws, direct_basis
+from morphgym.aero.table import table_basis_into, table_workspace
 from morphgym.dynamics.actuators import hard_stops, pdot_into
 from morphgym.dynamics.eom import (
+    air_data,
     dcm_entries,
     diagnostics_dict,
     eom_diag,
@@ -38,6 +40,29 @@ from morphgym.dynamics.mass import (
     body_moments,
     mass_scratch_rows,
 )
+from morphgym.dynamics.records import (
+    EMPTY_TABLE,
+    HELD,
+    KNOTS,
+    TABLE,
+    Actuators,
+    AeroSource,
+    Basis,
+    Environment,
+    Limits,
+    MassArrays,
+    Scratch,
+    Segment,
+    StepModel,
+    Thrust,
+    Workspace,
+    empty_segment,
+)
+from morphgym.dynamics.status import AIRSPEED as _AIRSPEED
+from morphgym.dynamics.status import ALPHA as _ALPHA
+from morphgym.dynamics.status import BETA as _BETA
+from morphgym.dynamics.status import DIVERGED, OFF_SEGMENT, OK, SHAPE_HELD
+from morphgym.dynamics.status import OMEGA as _OMEGA
 
 
 @njit(cache=True)
@@ -57,7 +82,7 @@ def workspace(n, nb, P):
     :func:`~morphgym.aero.basis.basis_loads_ws`, need (n,) uint8 the morph variables
     that move). The right-hand side allocates nothing: inside the batched env's
     parallel loop every allocation goes through one shared allocator."""
-    return (
+    return Workspace(
         np.empty(n), np.empty((5, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(6 + n),
         np.empty((4, 3)), np.empty((mass_scratch_rows(nb), 3)), np.empty((4, P)),
         np.empty(n, dtype=np.uint8),
@@ -201,24 +226,36 @@ def post_step(y, qc, n, lower, upper, mass):
 
 
 @njit(cache=True)
-def _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new):
-    """One classic RK4 step of :func:`rhs_into` into y_new, then :func:`post_step`.
-    ks: (5, ny) scratch (k1..k4 and the stage state)."""
-    ny = y.shape[0]
+def rk4_stage_into(y, k, c, out):
+    """out = y + c k: the state of an RK4 stage (c = h/2 or h)."""
+    for i in range(y.shape[0]):
+        out[i] = y[i] + c * k[i]
+
+
+@njit(cache=True)
+def rk4_sum_into(y, k1, k2, k3, k4, h, out):
+    """out = y + h/6 (k1 + 2 k2 + 2 k3 + k4): the classic RK4 step (the one place of its
+    formula in the compiled code; the actuators' prediction uses it too)."""
+    for i in range(y.shape[0]):
+        out[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def _rk4_into(y, qc, thr, h, model, basis, scr):
+    """One classic RK4 step of :func:`rhs_into` into scr.y_new, then :func:`post_step`.
+    scr.ks: (5, ny) scratch (k1..k4 and the stage state)."""
+    act, thrust, mass, env = model.act, model.thrust, model.mass, model.env
+    ks, ws, cache, y_new = scr.ks, scr.ws, (scr.X, scr.Jo), scr.y_new
     k1, k2, k3, k4, ys = ks[0], ks[1], ks[2], ks[3], ks[4]
-    rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, k1)
-    for i in range(ny):
-        ys[i] = y[i] + 0.5 * h * k1[i]
-    rhs_into(ys, qc, thr, act, thrust, mass, aero, env, cache, ws, k2)
-    for i in range(ny):
-        ys[i] = y[i] + 0.5 * h * k2[i]
-    rhs_into(ys, qc, thr, act, thrust, mass, aero, env, cache, ws, k3)
-    for i in range(ny):
-        ys[i] = y[i] + h * k3[i]
-    rhs_into(ys, qc, thr, act, thrust, mass, aero, env, cache, ws, k4)
-    for i in range(ny):
-        y_new[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    post_step(y_new, qc, qc.shape[0], act[2], act[3], mass)
+    rhs_into(y, qc, thr, act, thrust, mass, basis, env, cache, ws, k1)
+    rk4_stage_into(y, k1, 0.5 * h, ys)
+    rhs_into(ys, qc, thr, act, thrust, mass, basis, env, cache, ws, k2)
+    rk4_stage_into(y, k2, 0.5 * h, ys)
+    rhs_into(ys, qc, thr, act, thrust, mass, basis, env, cache, ws, k3)
+    rk4_stage_into(y, k3, h, ys)
+    rhs_into(ys, qc, thr, act, thrust, mass, basis, env, cache, ws, k4)
+    rk4_sum_into(y, k1, k2, k3, k4, h, y_new)
+    post_step(y_new, qc, qc.shape[0], act.lower, act.upper, mass)
 
 
 @njit(cache=True)
@@ -232,17 +269,17 @@ def _finite(y):
 
 
 @njit(cache=True)
-def outside(y, envl, wind_e):
-    """True when state y is outside the validity envelope (as Simulator._stop_reason).
+def outside(y, limits, wind_e):
+    """The status of state y against the validity envelope (as Simulator._stop_check):
+    OK inside, else the first bound it breaks (Status.OMEGA, AIRSPEED, ALPHA, BETA).
 
-    envl = (omega_max rad/s, airspeed_min, airspeed_max m/s, alpha_max_deg,
-    beta_max_deg, aero_on): alpha, beta and airspeed are checked with aero on only.
+    limits = :class:`~morphgym.dynamics.records.Limits`: alpha, beta and airspeed are
+    checked with aero on only.
     """
-    omega_max, v_min, v_max, a_max, b_max, aero_on = envl
-    if math.sqrt(y[10] * y[10] + y[11] * y[11] + y[12] * y[12]) > omega_max:
-        return True
-    if not aero_on:
-        return False
+    if math.sqrt(y[10] * y[10] + y[11] * y[11] + y[12] * y[12]) > limits.omega_max:
+        return _OMEGA
+    if not limits.aero_on:
+        return OK
     # C_eb of the normalised quaternion in scalars (no allocation: this runs after every
     # step)
     w, x, yy, z = quat_unit(y[3:7])
@@ -250,50 +287,124 @@ def outside(y, envl, wind_e):
     v0 = y[7] - (c00 * wind_e[0] + c10 * wind_e[1] + c20 * wind_e[2])
     v1 = y[8] - (c01 * wind_e[0] + c11 * wind_e[1] + c21 * wind_e[2])
     v2 = y[9] - (c02 * wind_e[0] + c12 * wind_e[1] + c22 * wind_e[2])
-    V = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-    if V < v_min or V > v_max:
-        return True
-    if abs(math.degrees(math.atan2(v2, v0))) > a_max:
-        return True
-    beta = math.asin(max(-1.0, min(1.0, v1 / V))) if V > 0.0 else 0.0
-    return abs(math.degrees(beta)) > b_max
+    V, alpha, beta = air_data(v0, v1, v2)
+    if V < limits.airspeed_min or V > limits.airspeed_max:
+        return _AIRSPEED
+    if abs(math.degrees(alpha)) > limits.alpha_max_deg:
+        return _ALPHA
+    return _BETA if abs(math.degrees(beta)) > limits.beta_max_deg else OK
 
 
 @njit(cache=True)
-def _checked_step(y, qc, thr, h, act, thrust, mass, aero, env, cache, envl, ws, ks, y_new):
-    """One RK4 step of y in place, then the checks every step gets: 0 ok; 3 a
-    non-finite state (y left as it was); 4 y left the envelope (see :func:`outside`)."""
-    _rk4_into(y, qc, thr, h, act, thrust, mass, aero, env, cache, ws, ks, y_new)
-    if not _finite(y_new):
-        return 3
-    y[:] = y_new
-    return 4 if outside(y, envl, env[1]) else 0
+def _checked_step(y, qc, thr, h, model, basis, scr):
+    """One RK4 step of y in place, then the checks every step gets: the status OK;
+    DIVERGED, a non-finite state (y left as it was); or the envelope bound y broke
+    (see :func:`outside`)."""
+    _rk4_into(y, qc, thr, h, model, basis, scr)
+    if not _finite(scr.y_new):
+        return DIVERGED
+    y[:] = scr.y_new
+    return outside(y, model.limits, model.env.wind_e)
 
 
 @njit(cache=True)
-def rk4_run_record(y, qc, thr, h, n_sub, n_out, act, thrust, mass, aero, env, cache, envl):
-    """``n_out`` intervals of ``n_sub`` RK4 steps with held commands and a held shape.
+def _on_command(y, qc, act):
+    """True when every morph variable sits still on its (clipped) command."""
+    n = qc.shape[0]
+    for i in range(n):
+        c = min(max(qc[i], act.lower[i]), act.upper[i])
+        if y[13 + n + i] != 0.0 or y[13 + i] != c:
+            return False
+    return True
 
-    Returns (Y (n_out, ny) states at the interval ends, intervals done, code, y_last,
-    j): code 0 all done; 1 a non-finite state in interval ``done`` after j good steps
-    (y_last the last finite state); 2 y_last left the envelope at step j (1..n_sub)
-    of interval ``done``.
+
+@njit(cache=True)
+def _table_basis_at(q, src, scr):
+    """The table's basis at shape q into src.basis, unless src.last says it holds it."""
+    n = q.shape[0]
+    last = src.last
+    same = last[n] == 1.0
+    for i in range(n):
+        if q[i] != last[i]:
+            same = False
+    if not same:  # a held shape keeps its basis
+        b = src.basis
+        table_basis_into(q, src.rho, src.table, b.QF, b.QM, b.Jp, b.Mp, scr.tws)
+        for i in range(n):
+            last[i] = q[i]
+        last[n] = 1.0
+
+
+@njit(cache=True)
+def control_step(y, qc, thr, h, n_sub, model, src, scr):
+    """Advance y (ny,) in place by n_sub RK4 substeps of h (s) with the commands qc (n,)
+    rad and throttle thr held: the one compiled control step.
+
+    Each substep: the load basis from the aero source src
+    (:class:`~morphgym.dynamics.records.AeroSource`: HELD as given; KNOTS interpolated
+    on the knot segment at the predicted mid-step shape q + h/2 p + h^2/8 pdot,
+    docs/design.md section 9; TABLE the table's at that shape), the RK4 step of the
+    morphing EOM with the actuators (eqs. 21-22) and the thrust lag, the hard stops
+    and the settled snap (:func:`post_step`), then the finite-state and envelope
+    checks. model = :class:`~morphgym.dynamics.records.StepModel`; scr =
+    :class:`~morphgym.dynamics.records.Scratch`.
+
+    Returns (status, substeps done) (:class:`~morphgym.dynamics.status.Status`): OK
+    all done; DIVERGED a non-finite state (y the last finite one); an envelope bound
+    broken at the last substep done; with KNOTS, OFF_SEGMENT (the mid-step shape off
+    the segment) or SHAPE_HELD (the shape sits on its command) before the substep.
     """
-    ws = workspace(qc.shape[0], mass[0].shape[0] + 1, aero[3].shape[0])
-    ks = np.empty((5, y.shape[0]))
+    n = qc.shape[0]
+    act = model.act
+    basis = src.basis
+    kind = src.kind
+    s_prev = -2.0
+    for j in range(n_sub):
+        if kind == KNOTS and _on_command(y, qc, act):
+            return SHAPE_HELD, j
+        if kind != HELD:
+            q = y[13 : 13 + n]
+            p = y[13 + n : 13 + 2 * n]
+            pdot_into(q, p, qc, act.omega, act.zeta, act.lower, act.upper, act.rate_limit,
+                      scr.pd)  # fmt: skip
+            _mid_into(q, p, scr.pd, h, act.lower, act.upper, scr.qmid)
+            if kind == KNOTS and basis.on:
+                seg = src.seg
+                s = segment_pos(scr.qmid, seg.kq, src.tol)
+                if s < 0.0:
+                    return OFF_SEGMENT, j
+                if s != s_prev:
+                    interp_into(s, seg.QF3, seg.QM3, seg.Jp3, seg.Mp3, basis.QF, basis.QM,
+                                basis.Jp, basis.Mp)  # fmt: skip
+                    s_prev = s
+            elif kind == TABLE and basis.on:
+                _table_basis_at(scr.qmid, src, scr)
+        c = _checked_step(y, qc, thr, h, model, basis, scr)
+        if c == DIVERGED:
+            return c, j
+        if c != OK:
+            return c, j + 1
+    return OK, n_sub
+
+
+@njit(cache=True)
+def rk4_run_record(y, qc, thr, h, n_sub, n_out, model, src, scr):
+    """``n_out`` intervals of ``n_sub`` RK4 steps with held commands (one
+    :func:`control_step` per interval).
+
+    Returns (Y (n_out, ny) states at the interval ends, intervals done, status, y_last,
+    j): status OK all done; DIVERGED in interval ``done`` after j good steps (y_last the
+    last finite state); an envelope bound broken by y_last at step j (1..n_sub) of
+    interval ``done``.
+    """
     Y = np.empty((n_out, y.shape[0]))
     y = y.copy()
-    y_new = np.empty_like(y)
     for k in range(n_out):
-        for j in range(n_sub):
-            c = _checked_step(y, qc, thr, h, act, thrust, mass, aero, env, cache, envl, ws, ks,
-                              y_new)  # fmt: skip
-            if c == 3:
-                return Y, k, 1, y, j
-            if c == 4:
-                return Y, k, 2, y, j + 1
+        c, j = control_step(y, qc, thr, h, n_sub, model, src, scr)
+        if c != OK:
+            return Y, k, c, y, j
         Y[k] = y
-    return Y, n_out, 0, y, n_sub
+    return Y, n_out, OK, y, n_sub
 
 
 @njit(cache=True)
@@ -331,35 +442,27 @@ def predict_mid_shapes(y, qc, h, m, act):
     """
     n = qc.shape[0]
     omega, zeta, lower, upper, rate_limit = act
-    q = y[13 : 13 + n].copy()
-    p = y[13 + n : 13 + 2 * n].copy()
+    # the actuators' state x = (q, p) and its rates k = (p, pdot), stage by stage
+    x = y[13 : 13 + 2 * n].copy()
+    xs = np.empty(2 * n)
+    xn = np.empty(2 * n)
+    k = np.empty((4, 2 * n))
     out = np.empty((m, n))
-    a1 = np.empty(n)
-    a2 = np.empty(n)
-    a3 = np.empty(n)
-    a4 = np.empty(n)
-    q2 = np.empty(n)
-    p2 = np.empty(n)
-    for k in range(m):
-        pdot_into(q, p, qc, omega, zeta, lower, upper, rate_limit, a1)
-        _mid_into(q, p, a1, h, lower, upper, out[k])
+    for j in range(m):
+        src = x
+        for st in range(4):
+            ks = k[st]
+            ks[:n] = src[n:]
+            pdot_into(src[:n], src[n:], qc, omega, zeta, lower, upper, rate_limit, ks[n:])
+            if st == 0:
+                _mid_into(x[:n], x[n:], ks[n:], h, lower, upper, out[j])
+            if st < 3:
+                rk4_stage_into(x, ks, 0.5 * h if st < 2 else h, xs)
+                src = xs
+        rk4_sum_into(x, k[0], k[1], k[2], k[3], h, xn)
         for i in range(n):
-            q2[i] = q[i] + 0.5 * h * p[i]
-            p2[i] = p[i] + 0.5 * h * a1[i]
-        pdot_into(q2, p2, qc, omega, zeta, lower, upper, rate_limit, a2)
-        v2 = p2.copy()
-        for i in range(n):
-            q2[i] = q[i] + 0.5 * h * v2[i]
-            p2[i] = p[i] + 0.5 * h * a2[i]
-        pdot_into(q2, p2, qc, omega, zeta, lower, upper, rate_limit, a3)
-        v3 = p2.copy()
-        for i in range(n):
-            q2[i] = q[i] + h * v3[i]
-            p2[i] = p[i] + h * a3[i]
-        pdot_into(q2, p2, qc, omega, zeta, lower, upper, rate_limit, a4)
-        for i in range(n):
-            qn = q[i] + (h / 6.0) * (p[i] + 2.0 * v2[i] + 2.0 * v3[i] + p2[i])
-            pn = p[i] + (h / 6.0) * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+            qn = xn[i]
+            pn = xn[n + i]
             # the q, p part of hard_stops (the rest of its impact is the body's)
             if qn >= upper[i]:
                 qn = upper[i]
@@ -373,8 +476,8 @@ def predict_mid_shapes(y, qc, h, m, act):
             if abs(qn - c) < 1e-12 and abs(pn) < 1e-10:
                 qn = c
                 pn = 0.0
-            q[i] = qn
-            p[i] = pn
+            x[i] = qn
+            x[n + i] = pn
     return out
 
 
@@ -437,52 +540,12 @@ def interp_into(s, QF3, QM3, Jp3, Mp3, QF, QM, Jp, Mp):
 
 
 @njit(cache=True)
-def rk4_run_moving(y, qc, thr, h, n_steps, act, thrust, mass, seg, aero_on, env, cache, tol, envl):
-    """Up to n_steps RK4 steps while the wings move, each with the aero basis
-    interpolated on the knot segment at its mid-step shape (:func:`mid_shape`).
-
-    seg = (kq (nk, n), QF3 (nk, 3, K, K), QM3, Jp3 (nk, 3, n, P), cA (P,), Mp3 (nk, 3, P));
-    aero_on False: no aerodynamic loads (seg is then a placeholder).
-    Returns (y, steps done, code): code 0 all done, 1 a mid-step shape off the
-    segment (the caller places the next one), 2 the shape is held on its command,
-    3 a non-finite state (y is the last finite one), 4 y left the envelope (envl, see
-    :func:`outside`) at the last step done.
-    """
-    kq, QF3, QM3, Jp3, cA, Mp3 = seg
-    n = qc.shape[0]
-    QF = np.empty(QF3.shape[1:])
-    QM = np.empty(QM3.shape[1:])
-    Jp = np.empty(Jp3.shape[1:])
-    Mp = np.empty(Mp3.shape[1:])
-    aero = (QF, QM, Jp, cA, Mp, aero_on)
-    ws = workspace(n, mass[0].shape[0] + 1, cA.shape[0])
-    ks = np.empty((5, y.shape[0]))
+def rk4_run_moving(y, qc, thr, h, n_steps, model, src, scr):
+    """Up to n_steps RK4 steps while the wings move (:func:`control_step` with the
+    KNOTS source src). Returns (y (a copy), steps done, status)."""
     y = y.copy()
-    y_new = np.empty_like(y)
-    s_prev = -2.0
-    for k in range(n_steps):
-        held = True
-        for i in range(n):
-            c = min(max(qc[i], act[2][i]), act[3][i])
-            if y[13 + n + i] != 0.0 or y[13 + i] != c:
-                held = False
-                break
-        if held:
-            return y, k, 2
-        q_mid, _ = mid_shape(y, qc, h, act)
-        s = segment_pos(q_mid, kq, tol) if aero_on else 0.0
-        if s < 0.0:
-            return y, k, 1
-        if aero_on and s != s_prev:
-            interp_into(s, QF3, QM3, Jp3, Mp3, QF, QM, Jp, Mp)
-            s_prev = s
-        c = _checked_step(y, qc, thr, h, act, thrust, mass, aero, env, cache, envl, ws, ks,
-                          y_new)  # fmt: skip
-        if c == 3:
-            return y, k, 3
-        if c == 4:
-            return y, k + 1, 4
-    return y, n_steps, 0
+    c, done = control_step(y, qc, thr, h, n_steps, model, src, scr)
+    return y, done, c
 
 
 @njit(cache=True)
@@ -533,6 +596,16 @@ def _diag_dicts(P, V, D, JJ, CC) -> list[dict]:
     ]
 
 
+def step_scratch(n, nb, P, L, table_floats):
+    """The :class:`~morphgym.dynamics.records.Scratch` of :func:`control_step` for n
+    morph variables, nb bodies, P parasite-drag panels, L mass lumps and a table
+    accumulator of table_floats (1 without a table)."""
+    ny = 14 + 2 * n
+    return Scratch(workspace(n, nb, P), np.empty((5, ny)), np.empty(ny),
+                   table_workspace(n, table_floats), np.empty(n), np.empty(n), np.empty((L, 3)),
+                   np.empty((3, 3)))  # fmt: skip
+
+
 MIN_SEGMENT = 0.005  # rad: shorter segments are not worth their three bases
 LOOKAHEAD = 16  # steps of predicted mid-step shapes that judge a new segment
 
@@ -565,17 +638,17 @@ class FastPath:
                 "the compiled RK4 path needs wake='body' and mach=0 (its load basis assumes a "
                 "shape-only lattice); use fast=False for other settings"
             )
-        self.act = (
+        self.act = Actuators(
             act.omega.copy(), act.zeta.copy(), act.lower.copy(), act.upper.copy(),
             act.rate_limit.copy(),
         )  # fmt: skip
         prop = ac.propulsion
-        self.thrust = (
+        self.thrust = Thrust(
             float(prop.thrust_max), float(prop.tau), np.asarray(prop.direction_b, float),
             np.asarray(prop.point_b, float),
         )  # fmt: skip
         model = {"full": 0, "inertia_only": 1, "rigid": 2}[cfg.model]
-        self.mass = (
+        self.mass = MassArrays(
             mm._parent,
             mm._axis,
             mm._hinge,
@@ -590,13 +663,15 @@ class FastPath:
             model,
             body_moments(mm.X0, mm.body, mm.m, mm._parent.shape[0] + 1),
         )  # fmt: skip  (delta 0: analytic mass derivatives, in the RHS and the hard stops)
-        self.env = (
-            np.array([0.0, 0.0, cfg.g]), np.asarray(cfg.wind_e, float), bool(cfg.gravity),
+        self.env = Environment(
+            np.array([0.0, 0.0, cfg.g]), np.array(cfg.wind_e, dtype=float), bool(cfg.gravity),
             bool(cfg.thrust),
         )  # fmt: skip
         L = mm.X0.shape[0]
         n = self.n
         self.cache = (np.empty((L, 3)), np.empty((3, 3)))
+        self._last0 = np.zeros(n + 1)  # the AeroSource's table record, unused here
+        self._interp = None  # the knot segment's interpolated basis (kernel scratch)
         self.rho = cfg.rho
         self.shape_tol = float(shape_tol)
         self.seg_len = float(seg_len)
@@ -610,18 +685,28 @@ class FastPath:
         self._exact = {}  # shape bytes -> exact basis (the last few built)
         self._seg = None  # the knots stacked for the kernels
         self.n_basis_builds = 0
-        self.set_envelope(sim.envelope)
         if not self.aero_on:
             z = np.zeros((3, 6 + n, 6 + n))
-            self._aero = (z, z, np.zeros((3, n, 0)), np.zeros(0), np.zeros((3, 0)), False)
+            self._aero = Basis(z, z, np.zeros((3, n, 0)), np.zeros(0), np.zeros((3, 0)), False)
+        self._scr = None  # the kernels' Scratch, made at the first step (its P panels)
+        self.set_envelope(sim.envelope)
 
     def set_envelope(self, envelope) -> None:
         """The validity envelope the kernels check after every step (sim.Envelope)."""
         e = envelope
-        self.envl = (
+        self.envl = Limits(
             float(e.omega_max), float(e.airspeed_min), float(e.airspeed_max),
             float(e.alpha_max_deg), float(e.beta_max_deg), self.aero_on,
         )  # fmt: skip
+        self.model = StepModel(self.act, self.thrust, self.mass, self.env, self.envl)
+
+    def scratch(self, P):
+        """The :func:`control_step` scratch for P parasite-drag panels (made once)."""
+        scr = self._scr
+        if scr is None or scr.ws.pscr.shape[1] != P:
+            L = self.mass.X0.shape[0]
+            scr = self._scr = step_scratch(self.n, self.mass.parent.shape[0] + 1, P, L, 1)
+        return scr
 
     def reset_segment(self) -> None:
         """Forget the knot segment, so that a run's result does not depend on what the
@@ -636,7 +721,7 @@ class FastPath:
         if b is None:
             QF, QM, Jp, cA, Mp = direct_basis(self.vlm, q, self.rho)
             self.n_basis_builds += 1
-            b = (QF, QM, Jp, cA, Mp, True)
+            b = Basis(QF, QM, Jp, cA, Mp, True)
             if len(self._exact) >= 8:
                 self._exact.pop(next(iter(self._exact)))
             self._exact[key] = b
@@ -646,7 +731,7 @@ class FastPath:
         """knots: [] or [(q, basis)] or three on a line; stacked for the kernels."""
         self._knots = knots
         if knots:
-            self._seg = (
+            self._seg = Segment(
                 np.array([k[0] for k in knots]),
                 *(np.stack([k[1][i] for k in knots]) for i in (0, 1, 2)),
                 knots[0][1][3], np.stack([k[1][4] for k in knots]),
@@ -666,7 +751,7 @@ class FastPath:
         kq, QF3, QM3, Jp3, cA, Mp3 = self._seg
         out = tuple(np.empty(a.shape[1:]) for a in (QF3, QM3, Jp3, Mp3))
         interp_into(s, QF3, QM3, Jp3, Mp3, *out)
-        return (out[0], out[1], out[2], cA, out[3], True)
+        return Basis(out[0], out[1], out[2], cA, out[3], True)
 
     def cover(self, q_mid, direction, ahead=None):
         """Make the knot segment cover shape q_mid, placing new knots along direction
@@ -805,10 +890,10 @@ class FastPath:
     def run_held(self, y, qc, thr, h, n_sub, n_out):
         """Intervals with held commands and shape in one compiled call (see rk4_run_record)."""
         aero = self.held_basis(y[13 : 13 + self.n].copy())
-        return rk4_run_record(
-            y, qc, thr, h, n_sub, n_out, self.act, self.thrust, self.mass, aero, self.env,
-            self.cache, self.envl,
-        )  # fmt: skip
+        src = AeroSource(HELD, aero, EMPTY_TABLE, 0.0, self._last0, empty_segment(aero, self.n),
+                         0.0)  # fmt: skip
+        scr = self.scratch(aero.cA.shape[0])
+        return rk4_run_record(y, qc, thr, h, n_sub, n_out, self.model, src, scr)
 
     def diagnostics_held(self, Y, qc, thr) -> list[dict]:
         """Diagnostics dicts for states of a held-shape group (one compiled call)."""
@@ -824,8 +909,8 @@ class FastPath:
         New knots are judged by the mid-step shapes of the next ``LOOKAHEAD`` steps
         as if qc stayed (a function of the state and qc only, so that a chain of
         sim.step calls places them as one sim.run does).
-        Returns (y, steps done, code): code 0 all done, 3 a non-finite state (y the
-        last finite one), 4 y left the envelope at the last step done.
+        Returns (y, steps done, status): OK all done, DIVERGED a non-finite state (y the
+        last finite one), or the envelope bound y broke at the last step done.
         """
         n = self.n
         k = 0
@@ -833,23 +918,27 @@ class FastPath:
             if self.held(y, qc):
                 # shape held for the rest of the interval: one compiled call
                 Y, _, code, y_last, j = self.run_held(y, qc, thr, h, n_steps - k, 1)
-                if code == 0:
-                    return Y[0], n_steps, 0
-                return y_last, k + j, 3 if code == 1 else 4
+                if code == OK:
+                    return Y[0], n_steps, OK
+                return y_last, k + j, code
             if self.aero_on:
                 q_mid, rate = mid_shape(y, qc, h, self.act)
                 if self._on_segment(q_mid) is None:
                     ahead = predict_mid_shapes(y, qc, h, LOOKAHEAD, self.act)
                     self.cover(q_mid, rate, ahead)
                 seg = self._seg
+                b = self._interp
+                if b is None or b[0].shape != seg.QF3.shape[1:] or b[2].shape != seg.Jp3.shape[1:]:
+                    b = tuple(np.empty(a.shape[1:]) for a in (seg.QF3, seg.QM3, seg.Jp3, seg.Mp3))
+                    self._interp = b
+                basis = Basis(b[0], b[1], b[2], seg.cA, b[3], True)
             else:
-                a = self._aero
-                seg = (np.zeros((1, n)), a[0][None], a[1][None], a[2][None], a[3], a[4][None])
-            y, done, code = rk4_run_moving(
-                y, qc, thr, h, n_steps - k, self.act, self.thrust, self.mass, seg, self.aero_on,
-                self.env, self.cache, self.shape_tol, self.envl,
-            )  # fmt: skip
+                basis = self._aero
+                seg = empty_segment(basis, n)
+            src = AeroSource(KNOTS, basis, EMPTY_TABLE, 0.0, self._last0, seg, self.shape_tol)
+            scr = self.scratch(basis.cA.shape[0])
+            y, done, code = rk4_run_moving(y, qc, thr, h, n_steps - k, self.model, src, scr)
             k += done
-            if code in (3, 4):
+            if code not in (OK, OFF_SEGMENT, SHAPE_HELD):
                 return y, k, code
-        return y, k, 0
+        return y, k, OK

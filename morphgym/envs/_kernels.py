@@ -14,11 +14,22 @@ import numpy as np
 from numba import get_thread_id, njit, prange
 
 from morphgym.dynamics.control_step import (
-    table_steps_diag,
-    thread_buffers,
+    control_step_diag,
+    thread_scratch,
     unpack_step_model,
 )
-from morphgym.dynamics.eom import dcm_entries
+from morphgym.dynamics.eom import air_data, dcm_entries
+from morphgym.dynamics.records import MassArrays, StepModel
+from morphgym.dynamics.status import (
+    AIRSPEED_BAND,
+    ALTITUDE,
+    BAD_ACTION,
+    GROUND,
+    MORPH_VELOCITY,
+    OK,
+    PITCH,
+    ROLL,
+)
 from morphgym.envs import tasks as _tasks
 
 # observation scales (divisors); see the env docstring's observation table
@@ -49,9 +60,7 @@ def observe_into(y, n, V_ref, h_ref, psi_ref, r_ref, wind_e, q_mid, q_half, leve
     ua = u - (c00 * wind_e[0] + c10 * wind_e[1] + c20 * wind_e[2])
     va = v - (c01 * wind_e[0] + c11 * wind_e[1] + c21 * wind_e[2])
     wa = ww - (c02 * wind_e[0] + c12 * wind_e[1] + c22 * wind_e[2])
-    V = math.sqrt(ua * ua + va * va + wa * wa)
-    alpha = math.atan2(wa, ua)
-    beta = math.asin(min(1.0, max(-1.0, va / V))) if V > 0 else 0.0
+    V, alpha, beta = air_data(ua, va, wa)
     roll = math.atan2(c21, c22)
     pitch = -math.asin(min(1.0, max(-1.0, c20)))
     yaw = math.atan2(c10, c00)
@@ -137,8 +146,6 @@ P_VREF, P_HREF, P_PSIREF, P_RREF, P_TMAX, P_TARGET = 0, 1, 2, 3, 4, 5
 P_ALTBAND, P_VBAND, P_MAXROLL, P_MAXPITCH, P_MAXRATIO = 6, 7, 8, 9, 10
 P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, 8 of them
 N_PAR = P_W + 8
-# termination codes (0: none)
-CODES = ("", "altitude", "altitude", "airspeed", "roll", "pitch", "morph_velocity", "simulator")
 # reward error scales: one definition, in morphgym.envs.tasks
 R_HEADING = _tasks.HEADING_SCALE
 R_ALT = _tasks.ALTITUDE_SCALE
@@ -157,26 +164,28 @@ def _sat(e, s):
 def post_step_into(y, n, par, wind_e, q_mid, q_half, lever, prev_a, obs, aux, terms):
     """After a control step: observation, aux (AUX + heading error to the target and
     the in-tolerance flag), the reward terms (REWARD_TERMS order) and the termination
-    code (CODES index; P_SIMSTOP > 0 means the simulator stopped the step)."""
+    status (:class:`~morphgym.dynamics.status.Status`, OK for none): par[P_SIMSTOP] the
+    physics' status of the step, which ends the episode when not OK, else the task's
+    checks."""
     observe_into(y, n, par[P_VREF], par[P_HREF], par[P_PSIREF], par[P_RREF], wind_e, q_mid,
                  q_half, lever, par[P_TMAX], prev_a, obs, aux)  # fmt: skip
     V, beta, roll, pitch, yaw, e, dh, ratio = aux[0], aux[2], aux[3], aux[4], aux[5], aux[6], \
         aux[7], aux[9]  # fmt: skip
-    code = 0
-    if par[P_SIMSTOP] > 0.0:
-        code = 7
+    code = OK
+    if par[P_SIMSTOP] != 0.0:
+        code = int(par[P_SIMSTOP])
     elif -y[2] < 0.0:
-        code = 1
+        code = GROUND
     elif abs(dh) > par[P_ALTBAND]:
-        code = 2
+        code = ALTITUDE
     elif abs(V - par[P_VREF]) > par[P_VBAND]:
-        code = 3
+        code = AIRSPEED_BAND
     elif abs(roll) > par[P_MAXROLL]:
-        code = 4
+        code = ROLL
     elif abs(pitch) > par[P_MAXPITCH]:
-        code = 5
+        code = PITCH
     elif ratio > par[P_MAXRATIO]:
-        code = 6
+        code = MORPH_VELOCITY
     w = par[P_W:]
     terms[0] = w[0]
     terms[1] = -w[1] * _sat(e, R_HEADING)
@@ -185,7 +194,7 @@ def post_step_into(y, n, par, wind_e, q_mid, q_half, lever, prev_a, obs, aux, te
     terms[4] = -w[4] * _sat(beta, R_BETA)
     terms[5] = -w[5] * min(par[P_DASQ] / 4.0, 1.0)
     terms[6] = -w[6] * min(aux[10] / (R_P * R_P), 1.0)
-    terms[7] = -w[7] if code else 0.0
+    terms[7] = -w[7] if code != OK else 0.0
     et = par[P_TARGET] - yaw
     et = (et + math.pi) % (2.0 * math.pi) - math.pi
     aux[11] = et
@@ -260,7 +269,7 @@ def _post_row(
     par[P_PSIREF] = psi_ref
     par[P_RREF] = r_ref
     par[P_DASQ] = da_sq
-    par[P_SIMSTOP] = 0.0 if code == 0 else 1.0
+    par[P_SIMSTOP] = float(code)
     pcode = post_step_into(y, n, par, wind_e, q_mid, q_half, lever, a_c, obs, aux, terms)
     r = 0.0
     for i in range(terms.shape[0]):
@@ -270,32 +279,31 @@ def _post_row(
 
 @njit(cache=True)
 def fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y, t_prev,
-               t0, prf, dt, h, n_sub, act, thrust, mass, tab, rho, aero, env, envl, cache,
-               bufs, diag_on, diag, par, wind_e, q_mid, q_half, lever, obs, aux, terms, rec,
-               k):  # fmt: skip
+               t0, prf, dt, h, n_sub, model, src, scr, diag_on, diag, par, wind_e, q_mid,
+               q_half, lever, obs, aux, terms, rec, k):  # fmt: skip
     """The env's whole control step in one compiled call (constant wind):
     :func:`command_into`, the physics of
-    :func:`morphgym.dynamics.control_step.table_steps_diag` on y in place, the
-    history row k, the reference heading at the step's end (prf: the profile's
-    params, t0 the episode's start) and :func:`post_step_into`, with the arithmetic
-    of the separate calls.
+    :func:`morphgym.dynamics.control_step.control_step_diag` on y in place (model, src,
+    scr: its records), the history row k, the reference heading at the step's end
+    (prf: the profile's params, t0 the episode's start) and :func:`post_step_into`, with
+    the arithmetic of the separate calls.
 
     rec = (Y, QC, THR, W, T), the episode record, with row k inside it. Returns
-    (status, physics code, steps done, termination code, reward, t, psi_ref, r_ref):
-    status -1 for a non-finite action (nothing else done), else 0.
+    (physics status, steps done, termination status, reward, t, psi_ref, r_ref), the
+    physics status BAD_ACTION for a non-finite action (nothing else done).
     """
     n = q_trim.shape[0]
     da_sq = command_into(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd)
     if da_sq < 0.0:
-        return -1, 0, 0, 0, 0.0, t_prev, 0.0, 0.0
-    code, done = table_steps_diag(y, cmd[:n], cmd[n], h, n_sub, act, thrust, mass, tab, rho,
-                                  aero, env, cache, envl, bufs, diag_on, diag)  # fmt: skip
+        return BAD_ACTION, 0, 0, 0.0, t_prev, 0.0, 0.0
+    code, done = control_step_diag(y, cmd[:n], cmd[n], h, n_sub, model, src, scr, diag_on,
+                                   diag)  # fmt: skip
     Y, QC, THR, W, T = rec
     pcode, r, t, psi_ref, r_ref = _post_row(
         y, code, done, da_sq, t_prev, t0, prf, dt, h, n_sub, cmd, a_c, par, wind_e, q_mid,
         q_half, lever, obs, aux, terms, Y, QC, THR, W, T, k,
     )  # fmt: skip
-    return 0, code, done, pcode, r, t, psi_ref, r_ref
+    return code, done, pcode, r, t, psi_ref, r_ref
 
 
 @njit(cache=True)
@@ -305,43 +313,47 @@ def fused_step_packed(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_
     """:func:`fused_step` with the model packed by
     :func:`morphgym.dynamics.control_step.pack_step_model` (five arrays to unbox per
     call instead of ~37): the same arithmetic on the same numbers."""
-    act, thrust, mass, tab, aero, env, envl, cache, bufs, rho = unpack_step_model(
-        F, Ix, U8, T32, meta, S, wind_e
-    )
+    model, src, scr = unpack_step_model(F, Ix, U8, T32, meta, S, wind_e)
     return fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y,
-                      t_prev, t0, prf, dt, h, n_sub, act, thrust, mass, tab, rho, aero, env,
-                      envl, cache, bufs, diag_on, diag, par, wind_e, q_mid, q_half, lever,
-                      obs, aux, terms, rec, k)  # fmt: skip
+                      t_prev, t0, prf, dt, h, n_sub, model, src, scr, diag_on, diag, par,
+                      wind_e, q_mid, q_half, lever, obs, aux, terms, rec, k)  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
 def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y, T, T0, PRF, dt,
-                      h, n_sub, act, thrust, mass, tab, rho, cA, on, env, envl, BB, diag_on, D,
-                      PAR, wind_e, q_mid, q_half, lever, OBS, AUX, TERMS, RY, RQC, RTHR, RW, RT,
-                      KK, OI, OF):  # fmt: skip
+                      h, n_sub, model, src, BB, diag_on, D, PAR, wind_e, q_mid, q_half, lever,
+                      OBS, AUX, TERMS, RY, RQC, RTHR, RW, RT, KK, OI, OF):  # fmt: skip
     """:func:`fused_step` for the rows k of N aircraft with run[k], in parallel over
     the rows (numba threads); every per-row input and output is row k of an (N, ...)
-    array, BB = :func:`morphgym.dynamics.control_step.batch_buffers` (each numba
-    thread's scratch: a row's arithmetic is exactly that of one env's step). OI (N, 4)
-    int64 receives (status, physics code, steps done, termination code), OF (N, 4)
+    array; model, src: the single step's records (src of kind TABLE), BB =
+    :func:`morphgym.dynamics.control_step.batch_buffers` (each numba thread's scratch: a
+    row's arithmetic is exactly that of one env's step). OI (N, 4) int64 receives
+    (BAD_ACTION or OK, physics status, steps done, termination status), OF (N, 4)
     (reward, t, psi_ref, r_ref); PREV[k] becomes the clipped action AC[k]."""
     n = QT.shape[1]
-    # a parallel loop cannot capture a nested tuple: the body moments travel apart
-    m12 = mass[:12]
-    bm0, bm1, bm2 = mass[12]
+    # a parallel loop cannot capture a nested record: its flat parts travel apart and
+    # each row builds its own records from them
+    act, thrust, env, limits = model.act, model.thrust, model.env, model.limits
+    ms = model.mass
+    parent, axis, hinge, gains, X0, body = ms.parent, ms.axis, ms.hinge, ms.gains, ms.X0, ms.body
+    m, coupled, delta, m_tot, J_ref, variant = ms.m, ms.coupled, ms.delta, ms.m_tot, ms.J_ref, \
+        ms.model  # fmt: skip
+    bm0, bm1, bm2 = ms.bm
+    table, rho, cA, seg = src.table, src.rho, src.basis.cA, src.seg
     for k in prange(Y.shape[0]):
-        mass_k = m12 + ((bm0, bm1, bm2),)
         if not run[k]:
             continue
         ck = CMD[k]
         da_sq = command_into(ACT[k], QT[k], B, lo, hi, THT[k], thr_scale, PREV[k], AC[k], ck)
         if da_sq < 0.0:
-            OI[k, 0] = -1
+            OI[k, 0] = BAD_ACTION
             continue
-        aero, cache, bufs = thread_buffers(BB, get_thread_id(), cA, on)
-        code, done = table_steps_diag(Y[k], ck[:n], ck[n], h, n_sub, act, thrust, mass_k,
-                                      tab, rho, aero, env, cache, envl, bufs, diag_on,
-                                      D[k])  # fmt: skip
+        mass_k = MassArrays(parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref,
+                            variant, (bm0, bm1, bm2))  # fmt: skip
+        model_k = StepModel(act, thrust, mass_k, env, limits)
+        src_k, scr_k = thread_scratch(BB, get_thread_id(), table, rho, cA, seg)
+        code, done = control_step_diag(Y[k], ck[:n], ck[n], h, n_sub, model_k, src_k, scr_k,
+                                       diag_on, D[k])  # fmt: skip
         pcode, r, t, psi_ref, r_ref = _post_row(
             Y[k], code, done, da_sq, T[k], T0[k], PRF[k], dt, h, n_sub, ck, AC[k], PAR[k],
             wind_e, q_mid, q_half, lever, OBS[k], AUX[k], TERMS[k], RY[k], RQC[k], RTHR[k],
@@ -349,7 +361,7 @@ def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y,
         )  # fmt: skip
         for i in range(AC.shape[1]):
             PREV[k, i] = AC[k, i]
-        OI[k, 0] = 0
+        OI[k, 0] = OK
         OI[k, 1] = code
         OI[k, 2] = done
         OI[k, 3] = pcode
@@ -381,7 +393,7 @@ def batch_books(run, OI, OF, AUX, KK, T, PEAK, INTOL, elapsed, max_steps, max_ep
             continue
         rewards[i] = OF[i, 0]
         k_new = KK[i] + 1
-        term = OI[i, 3] != 0
+        term = OI[i, 3] != OK
         elapsed[i] += 1
         trunc = ((not term) and k_new >= max_steps) or elapsed[i] >= max_episode_steps
         terms[i] = term

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from morphgym.dynamics.status import TERMINATION, Status
 from morphgym.envs import _kernels as K
 from morphgym.envs.quality import is_success, window_checks
 from morphgym.envs.tasks import REWARD_TERMS
@@ -252,33 +253,31 @@ def reset_info(psi_ref, heading_target, heading_change, airspeed_ref, altitude_r
     }
 
 
-# a simulator status text -> termination name, the first word found in it
-_STATUS_NAMES = (("diverged", "diverged"), ("non-finite", "diverged"), ("alpha", "alpha"),
-                 ("beta", "beta"), ("airspeed", "airspeed"), ("omega", "rates"))  # fmt: skip
-
-
 def termination_of(code: int, status: str, aux, altitude: float, config, airspeed_ref):
-    """(reason, detail) for a termination code of the compiled step (K.CODES): from
-    the simulator's ``status`` text for code 7, else from the step's ``aux`` list, the
-    ``altitude`` (m) and the env's limits (``config``: an EnvConfig)."""
-    if code == 7:
-        s = status.lower()
-        for word, name in _STATUS_NAMES:
-            if word in s:
-                return name, status
-        return "simulator", status
+    """(reason, detail) for a termination status of the compiled step
+    (:class:`~morphgym.dynamics.status.Status`, named by ``status.TERMINATION``): the
+    physics' own, whose detail is the simulator's ``status`` text, or the task's, from
+    the step's ``aux`` list, the ``altitude`` (m) and the env's limits (``config``: an
+    EnvConfig)."""
+    code = Status(code)
+    if code.stopped:
+        return TERMINATION[code], status
     V, _, _, roll, pitch, _, _, dh, _, ratio = aux[:10]
     deg = math.degrees
     cfg = config
     detail = {
-        1: f"below the ground (altitude {altitude:.1f} m)",
-        2: f"altitude error {dh:.1f} m beyond +-{cfg.altitude_band} m",
-        3: f"airspeed {V:.1f} m/s more than {cfg.airspeed_band} m/s from {airspeed_ref}",
-        4: f"roll {deg(roll):.1f} deg beyond +-{deg(cfg.max_roll):.0f} deg",
-        5: f"pitch {deg(pitch):.1f} deg beyond +-{deg(cfg.max_pitch):.0f} deg",
-        6: f"morph velocity ratio {ratio:.3f} > {cfg.max_morph_velocity_ratio}",
+        Status.GROUND: f"below the ground (altitude {altitude:.1f} m)",
+        Status.ALTITUDE: f"altitude error {dh:.1f} m beyond +-{cfg.altitude_band} m",
+        Status.AIRSPEED_BAND: (
+            f"airspeed {V:.1f} m/s more than {cfg.airspeed_band} m/s from {airspeed_ref}"
+        ),
+        Status.ROLL: f"roll {deg(roll):.1f} deg beyond +-{deg(cfg.max_roll):.0f} deg",
+        Status.PITCH: f"pitch {deg(pitch):.1f} deg beyond +-{deg(cfg.max_pitch):.0f} deg",
+        Status.MORPH_VELOCITY: (
+            f"morph velocity ratio {ratio:.3f} > {cfg.max_morph_velocity_ratio}"
+        ),
     }[code]
-    return K.CODES[code], detail
+    return TERMINATION[code], detail
 
 
 def episode_success(terminated: bool, info: dict, in_tol: int, dt: float, criterion,

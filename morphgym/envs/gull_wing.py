@@ -18,6 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from morphgym.dynamics.eom import quat_to_dcm
+from morphgym.dynamics.status import Status
 from morphgym.envs import _kernels as K
 from morphgym.envs.actions import (
     MORPH,
@@ -268,27 +269,28 @@ class MorphingGullWingEnv(gym.Env):
 
     def _advance(self, cmd: np.ndarray):
         """The physics of one control step: commands held for dt, from ``self._y`` at
-        ``self._t``. Returns (y, t, status, diagnostics (10, 3) or None).
+        ``self._t``. Returns (y, t, (Status, status text), diagnostics (10, 3) or None).
 
         One call, so that the batched env can hand in its result instead."""
         stp = self._stepper
         if stp is None or stp.sim is not self.sim:
             st = self.sim.step(self._state, cmd, self.dt)
-            return st.vector(), st.t, self.sim.last_result.status, None
+            return st.vector(), st.t, (self.sim.last_status, self.sim.last_result.status), None
         n = self.n
         y = self._y.copy()
         code, done = stp.step_diag(y, cmd[:n], cmd[n], self.substeps, self._diag,
                                    self.step_diagnostics)  # fmt: skip
-        return (y, *self._step_outcome(code, done, y), self._diag)
+        t, text = self._step_outcome(code, done, y)
+        return y, t, (Status(code), text), self._diag
 
     def _step_outcome(self, code, done, y, t_prev=None):
         """(t, status) after the compiled step from t_prev (default: the env's time)
         returned (code, steps done) with y, as sim.step would report them."""
         t_prev = self._t if t_prev is None else t_prev
         t = t_prev + self.dt if done == self.substeps else t_prev + done * self._stepper.h
-        if code == 0:
+        if code == Status.OK:
             return t, "ok"
-        if code == 3:
+        if code == Status.DIVERGED:
             return t, "diverged: non-finite state"
         why = self.sim._stop_reason(t, y)
         return t, f"stopped: {why or f'left envelope at t={t:.4f} s'}"
@@ -418,7 +420,7 @@ class MorphingGullWingEnv(gym.Env):
         wind = self._wind  # held over the step (sampled at its start)
         if self.turb is not None:
             set_wind(self.sim, wind)
-        y, t_abs, status, diag = self._advance(cmd)
+        y, t_abs, (phys, status), diag = self._advance(cmd)
         self._y = y
         self._t = t_abs
         self._st_cmd = cmd
@@ -436,7 +438,7 @@ class MorphingGullWingEnv(gym.Env):
         par[K.P_PSIREF] = psi_ref
         par[K.P_RREF] = r_ref
         par[K.P_DASQ] = da_sq
-        par[K.P_SIMSTOP] = 0.0 if status == "ok" else 1.0
+        par[K.P_SIMSTOP] = float(phys)
         code = K.post_step_into(
             y, self.n, par, self._wind, self._q_mid, self._q_half, self._lever, a, self._obs,
             self._aux, self._terms,
@@ -472,10 +474,10 @@ class MorphingGullWingEnv(gym.Env):
         buf = np.empty(na + self.n + 1)  # a fresh clipped action and commands (kept)
         a = buf[:na]
         cmd = buf[na:]
-        ok, pc, done, code, reward, t_abs, psi_ref, r_ref = self._fused_call(a_in, a, cmd, k)
-        if ok < 0:
+        pc, done, code, reward, t_abs, psi_ref, r_ref = self._fused_call(a_in, a, cmd, k)
+        if pc == Status.BAD_ACTION:
             self._bad_action(a_in)
-        status = "ok" if pc == 0 else self._step_outcome(pc, done, self._y)[1]
+        status = "ok" if pc == Status.OK else self._step_outcome(pc, done, self._y)[1]
         self._k = k
         self._t = t_abs
         self._st_cmd = cmd

@@ -37,6 +37,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from morphgym.dynamics.status import Status
 from morphgym.envs import _kernels as K
 from morphgym.envs.actions import THROTTLE_SCALE, raise_non_finite, rate_to_absolute
 from morphgym.envs.episode import (
@@ -233,12 +234,11 @@ class MorphingGullWingVectorEnv(VectorEnv):
         """The compiled step of the rows with run[i] (one numba-parallel call)."""
         c, cfg = self.constants, self.config
         s = self.stepper.single
-        fp = s.fp
         K.fused_steps_batch(  # the rows that do not run leave their actions unread
             run, actions, self._QT, c.command_matrix, c.q_lower, c.q_upper, self._THT,
             THROTTLE_SCALE, self._PREV, self._AC, self._CMD, self._Y, self._T, self._T0,
-            self._PRF, cfg.dt, s.h, self.n_sub, fp.act, fp.thrust, fp.mass, s.tab, s.rho,
-            s.aero[3], True, fp.env, fp.envl, self.stepper.B, cfg.step_diagnostics, self._D,
+            self._PRF, cfg.dt, s.h, self.n_sub, s.fp.model, s.src, self.stepper.B,
+            cfg.step_diagnostics, self._D,
             self._PAR, self._wind, c.q_mid, c.q_half, c.lever, self._OBSR, self._AUX,
             self._TERMS, self._RY, self._RQC, self._RTHR, self._RW, self._RT, self._KK + 1,
             self._OI, self._OF,
@@ -320,7 +320,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._stale = True  # the sub-envs' scalars: synced when asked for (envs)
         for i in np.flatnonzero(ended).tolist():
             e = self._envs[i]
-            status = "ok" if OI[i, 1] == 0 else e.step_outcome(
+            status = "ok" if OI[i, 1] == Status.OK else e.step_outcome(
                 int(OI[i, 1]), int(OI[i, 2]), float(t_prev[i])
             )  # fmt: skip
             # the counters as this step found them: its own bookkeeping moves them on

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from morphgym.aero.tunnel import body_velocity
-from morphgym.dynamics.eom import euler_to_quat, quat_to_dcm
+from morphgym.dynamics.eom import air_data, euler_to_quat, quat_to_dcm
 from morphgym.envs.actions import MORPH
 
 TRIM_SPEED_STEP = 1.0  # m/s: trims are computed (and cached) on this airspeed grid
@@ -219,10 +219,9 @@ def check_initial_state(st, ac, envelope, wind_e):
     st = st.copy()
     C = quat_to_dcm(st.quat_eb)
     v = st.V_b - C.T @ wind_e
-    V = float(np.linalg.norm(v))
+    V, alpha, beta = air_data(float(v[0]), float(v[1]), float(v[2]))
+    alpha, beta = math.degrees(alpha), math.degrees(beta)
     env = envelope
-    alpha = math.degrees(math.atan2(v[2], v[0]))
-    beta = math.degrees(math.asin(max(-1.0, min(1.0, v[1] / V)))) if V > 0 else 0.0
     if not (env.airspeed_min <= V <= env.airspeed_max and abs(alpha) <= env.alpha_max_deg
             and abs(beta) <= env.beta_max_deg and 30.0 <= V <= 200.0):  # fmt: skip
         raise ValueError(
