@@ -152,19 +152,14 @@ def table_steps_batch(Y, QC, THR, h, n_sub, model, src, B, out, diag_on, D):
     its rows one after another. A row's arithmetic is exactly that of a single
     :class:`TableStepper`: no scratch carries anything from one row to the next but the
     basis of the last shape, which is that shape's."""
-    # a parallel loop cannot capture a nested record: its flat parts travel apart and
-    # each row builds its own records from them
-    act, thrust, env, limits = model.act, model.thrust, model.env, model.limits
-    ms = model.mass
-    parent, axis, hinge, gains, X0, body = ms.parent, ms.axis, ms.hinge, ms.gains, ms.X0, ms.body
-    m, coupled, delta, m_tot, J_ref, variant = ms.m, ms.coupled, ms.delta, ms.m_tot, ms.J_ref, \
-        ms.model  # fmt: skip
-    bm0, bm1, bm2 = ms.bm
-    table, rho, cA, seg = src.table, src.rho, src.basis.cA, src.seg
+    # a parallel loop captures plain tuples of arrays and scalars, not records: the
+    # records travel as such and each row builds its own from them
+    act, thrust, m12, env, limits = model.act[:], model.thrust[:], model.mass[:12], \
+        model.env[:], model.limits[:]  # fmt: skip
+    bm0, bm1, bm2 = model.mass.bm
+    table, rho, cA, seg = src.table[:], src.rho, src.basis.cA, src.seg[:]
     for k in prange(Y.shape[0]):
-        mass_k = MassArrays(parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref,
-                            variant, (bm0, bm1, bm2))  # fmt: skip
-        model_k = StepModel(act, thrust, mass_k, env, limits)
+        model_k = model_of(act, thrust, m12, bm0, bm1, bm2, env, limits)
         src_k, scr_k = thread_scratch(B, get_thread_id(), table, rho, cA, seg)
         c, d = control_step_diag(Y[k], QC[k], THR[k], h, n_sub, model_k, src_k, scr_k, diag_on,
                                  D[k])  # fmt: skip
@@ -190,9 +185,27 @@ def batch_buffers(N, n, L, ny, K, P, nb):
 
 
 @njit(cache=True)
+def model_of(act, thrust, m12, bm0, bm1, bm2, env, limits):
+    """The StepModel of its records' fields as plain tuples (m12: MassArrays but its body
+    moments bm0, bm1, bm2), inside a parallel loop."""
+    mass = MassArrays(m12[0], m12[1], m12[2], m12[3], m12[4], m12[5], m12[6], m12[7], m12[8],
+                      m12[9], m12[10], m12[11], (bm0, bm1, bm2))  # fmt: skip
+    return StepModel(
+        Actuators(act[0], act[1], act[2], act[3], act[4]),
+        Thrust(thrust[0], thrust[1], thrust[2], thrust[3]), mass,
+        Environment(env[0], env[1], env[2], env[3]),
+        Limits(limits[0], limits[1], limits[2], limits[3], limits[4], limits[5]),
+    )  # fmt: skip
+
+
+@njit(cache=True)
 def thread_scratch(B, t, table, rho, cA, seg):
     """(src, scr) of :func:`control_step_diag` from row t of the :func:`batch_buffers` B
-    (thread t's scratch): the TABLE source with thread t's basis, and its Scratch."""
+    (thread t's scratch): the TABLE source with thread t's basis, and its Scratch; table
+    and seg: the Table's and the Segment's fields as plain tuples."""
+    table = Table(table[0], table[1], table[2], table[3], table[4], table[5], table[6], table[7],
+                  table[8], table[9])  # fmt: skip
+    seg = Segment(seg[0], seg[1], seg[2], seg[3], seg[4], seg[5])
     (QF, QM, Jp, Mp, X, Jo, pd0, vec, Jdot, C, x, loads, mscr, pscr, need, ks, yn, W, J0, acc,
      qmid, last, pd) = B  # fmt: skip
     src = AeroSource(TABLE, Basis(QF[t], QM[t], Jp[t], cA, Mp[t], True), table, rho, last[t], seg,

@@ -15,11 +15,11 @@ from numba import get_thread_id, njit, prange
 
 from morphgym.dynamics.control_step import (
     control_step_diag,
+    model_of,
     thread_scratch,
     unpack_step_model,
 )
 from morphgym.dynamics.eom import air_data, dcm_entries
-from morphgym.dynamics.records import MassArrays, StepModel
 from morphgym.dynamics.status import (
     AIRSPEED_BAND,
     ALTITUDE,
@@ -331,15 +331,12 @@ def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y,
     (BAD_ACTION or OK, physics status, steps done, termination status), OF (N, 4)
     (reward, t, psi_ref, r_ref); PREV[k] becomes the clipped action AC[k]."""
     n = QT.shape[1]
-    # a parallel loop cannot capture a nested record: its flat parts travel apart and
-    # each row builds its own records from them
-    act, thrust, env, limits = model.act, model.thrust, model.env, model.limits
-    ms = model.mass
-    parent, axis, hinge, gains, X0, body = ms.parent, ms.axis, ms.hinge, ms.gains, ms.X0, ms.body
-    m, coupled, delta, m_tot, J_ref, variant = ms.m, ms.coupled, ms.delta, ms.m_tot, ms.J_ref, \
-        ms.model  # fmt: skip
-    bm0, bm1, bm2 = ms.bm
-    table, rho, cA, seg = src.table, src.rho, src.basis.cA, src.seg
+    # a parallel loop captures plain tuples of arrays and scalars, not records: the
+    # records travel as such and each row builds its own from them
+    act, thrust, m12, env, limits = model.act[:], model.thrust[:], model.mass[:12], \
+        model.env[:], model.limits[:]  # fmt: skip
+    bm0, bm1, bm2 = model.mass.bm
+    table, rho, cA, seg = src.table[:], src.rho, src.basis.cA, src.seg[:]
     for k in prange(Y.shape[0]):
         if not run[k]:
             continue
@@ -348,9 +345,7 @@ def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y,
         if da_sq < 0.0:
             OI[k, 0] = BAD_ACTION
             continue
-        mass_k = MassArrays(parent, axis, hinge, gains, X0, body, m, coupled, delta, m_tot, J_ref,
-                            variant, (bm0, bm1, bm2))  # fmt: skip
-        model_k = StepModel(act, thrust, mass_k, env, limits)
+        model_k = model_of(act, thrust, m12, bm0, bm1, bm2, env, limits)
         src_k, scr_k = thread_scratch(BB, get_thread_id(), table, rho, cA, seg)
         code, done = control_step_diag(Y[k], ck[:n], ck[n], h, n_sub, model_k, src_k, scr_k,
                                        diag_on, D[k])  # fmt: skip
