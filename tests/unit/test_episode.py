@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from morphgym.dynamics.status import Status
 from morphgym.envs import _kernels as K
 from morphgym.envs.config import EnvConfig
 from morphgym.envs.episode import (
@@ -78,21 +79,29 @@ def test_step_info_termination_and_diagnostics():
 def test_termination_names_and_texts():
     cfg = EnvConfig()
     aux = _aux(airspeed=50.0, roll=math.radians(90.0), altitude_error=-120.0)
-    assert termination_of(4, "ok", aux, 200.0, cfg, 90.0) == (
+    assert termination_of(Status.ROLL, "ok", aux, 200.0, cfg, 90.0) == (
         "roll", "roll 90.0 deg beyond +-85 deg"
     )  # fmt: skip
-    assert termination_of(2, "ok", aux, 80.0, cfg, 90.0) == (
+    assert termination_of(Status.ALTITUDE, "ok", aux, 80.0, cfg, 90.0) == (
         "altitude", "altitude error -120.0 m beyond +-100.0 m"
     )  # fmt: skip
-    assert termination_of(3, "ok", aux, 80.0, cfg, 90.0)[1] == (
+    assert termination_of(Status.AIRSPEED_BAND, "ok", aux, 80.0, cfg, 90.0)[1] == (
         "airspeed 50.0 m/s more than 30.0 m/s from 90.0"
     )
-    assert termination_of(1, "ok", aux, -2.0, cfg, 90.0)[1] == "below the ground (altitude -2.0 m)"
+    assert termination_of(Status.GROUND, "ok", aux, -2.0, cfg, 90.0)[1] == (
+        "below the ground (altitude -2.0 m)"
+    )
+    # the physics' statuses are named by the status, their detail is the simulator's text
     status = "stopped: alpha 21.0 deg beyond 20 deg"
-    assert termination_of(7, status, aux, 0.0, cfg, 90.0) == ("alpha", status)
-    assert termination_of(7, "diverged: non-finite state", aux, 0, cfg, 90)[0] == "diverged"
-    assert termination_of(7, "stopped: omega 21 rad/s", aux, 0, cfg, 90)[0] == "rates"
-    assert termination_of(7, "stopped: why", aux, 0, cfg, 90)[0] == "simulator"
+    assert termination_of(Status.ALPHA, status, aux, 0.0, cfg, 90.0) == ("alpha", status)
+    text = "diverged: non-finite state"
+    assert termination_of(Status.DIVERGED, text, aux, 0, cfg, 90)[0] == "diverged"
+    assert termination_of(Status.OMEGA, "stopped: omega", aux, 0, cfg, 90)[0] == "rates"
+    assert termination_of(Status.BETA, "stopped: beta", aux, 0, cfg, 90)[0] == "beta"
+    assert termination_of(Status.AIRSPEED, "stopped: V", aux, 0, cfg, 90)[0] == "airspeed"
+    assert termination_of(Status.INTEGRATOR, "step size underflow", aux, 0, cfg, 90)[0] == (
+        "simulator"
+    )
 
 
 def test_reset_info():
