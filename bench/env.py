@@ -531,7 +531,7 @@ def env_python_overhead(steps: int, seed: int) -> dict:
         stepper.step(np.zeros(5, np.float32))
         if not u._fuse:
             raise RuntimeError("the default env is expected to take the fused compiled step")
-        done = (0, 0, u.substeps, 0, 1.0)
+        done = (0, u.substeps, 0, 1.0)  # status, substeps, termination, reward
         u._fused_call = lambda a_in, a, cmd, k, u=u, d=done: (*d, u._t + u.dt, 0.0, 0.0)
         rng = np.random.default_rng(seed)
         acts = rng.uniform(-1, 1, (steps, 5)).astype(np.float32)
