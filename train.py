@@ -51,8 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--vec",
         choices=("auto", "batched", "subproc", "dummy"),
         default="auto",
-        help="vector env: auto = SubprocVecEnv for --n-envs > 1 else DummyVecEnv; "
-        "batched = the env's own compiled vector env (one process, N aircraft per call)",
+        help="vector env: auto = the env's own batched env for --n-envs > 1 (one process, "
+        "N aircraft per compiled call; SubprocVecEnv for an env id without one), else "
+        "DummyVecEnv",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the model and the envs")
     p.add_argument(

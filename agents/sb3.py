@@ -95,6 +95,16 @@ def _sb3_adapter():
     return None
 
 
+def resolve_vec(vec: str, n_envs: int, env_id: str = ENV_ID) -> str:
+    """``vec`` with "auto" resolved: the env's own batched env for n_envs > 1 where it
+    has one (3-5x SubprocVecEnv's speed), else SubprocVecEnv; DummyVecEnv for one env."""
+    if vec != "auto":
+        return vec
+    if n_envs == 1:
+        return "dummy"
+    return "batched" if batched_available(env_id) else "subproc"
+
+
 def make_vec_env(
     n_envs: int = 1,
     env_kwargs: dict | None = None,
@@ -109,8 +119,8 @@ def make_vec_env(
 
     ``vec``: "batched" (the env's own compiled vector env, through its SB3
     adapter ``morphgym.envs.vector_sb3.SB3VecEnv``), "subproc" (SubprocVecEnv, one
-    process per env), "dummy" (all in this process) or "auto": subproc for
-    n_envs > 1 and dummy for one env.
+    process per env), "dummy" (all in this process) or "auto": batched for n_envs > 1
+    when the env id has a batched env (else subproc), dummy for one env.
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
@@ -118,9 +128,7 @@ def make_vec_env(
         raise ValueError(f"n_envs={n_envs!r}: must be an integer >= 1")
     if vec not in ("auto", "batched", "subproc", "dummy"):
         raise ValueError(f"vec={vec!r}; allowed: 'auto', 'batched', 'subproc', 'dummy'")
-    if vec == "auto":
-        # the batched env landed after this module's runs; it is opt-in (vec="batched")
-        vec = "subproc" if n_envs > 1 else "dummy"
+    vec = resolve_vec(vec, n_envs, env_id)
     if vec == "batched":
         adapter = _sb3_adapter()
         if adapter is None or getattr(gym.spec(env_id), "vector_entry_point", None) is None:

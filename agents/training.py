@@ -127,7 +127,7 @@ def train_sb3(args) -> str:
     )
 
     from agents.files import describe_env, load_model, read_run_args, resume_point
-    from agents.sb3 import MorphingLogCallback, make_vec_env, normalize
+    from agents.sb3 import MorphingLogCallback, make_vec_env, normalize, resolve_vec
 
     if args.resume:
         old = read_run_args(args.resume)  # a damaged or foreign args.yml: one line
@@ -155,7 +155,7 @@ def train_sb3(args) -> str:
     )
     # the evaluation env is wrapped as the training env (SB3 syncs VecNormalize down matching
     # wrapper chains): the batched adapter for a batched run, else a DummyVecEnv
-    eval_vec = "batched" if args.vec == "batched" else "dummy"
+    eval_vec = "batched" if resolve_vec(args.vec, args.n_envs, args.env) == "batched" else "dummy"
     eval_env = make_vec_env(1, env_kwargs, args.seed + 10_000, eval_vec, None, args.env, scale)
     # the newest good checkpoint or model.zip; damaged newer ones are skipped, named
     resumed = resume_point(run, args.algo, norm is not None) if args.resume else None

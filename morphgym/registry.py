@@ -19,6 +19,9 @@ V1_KWARGS = {
     "success_no_stop_contact": True,
     # rate-limited actuators of a servo class that fits the vehicle (docs/actuators.md)
     "actuator_rate_limit_deg_s": (40.0, 70.0),
+    # the servos' travel limits 2 deg inside the hard stops (software limits, as on a real
+    # airframe): a command held at its limit no longer rests the wing on its stop
+    "command_margin_deg": 2.0,
 }
 
 VERSIONS = {ENV_ID_V0: {}, ENV_ID_V1: V1_KWARGS}

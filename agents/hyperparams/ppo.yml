@@ -29,13 +29,14 @@ MorphingGullWing-v0:
     actuation: antisymmetric
     step_diagnostics: false
 
-# PPO from scratch on MorphingGullWing-v1 (provisional), antisymmetric layout
-# (docs/rl_probes.md, probe p3): rate actions at 10 Hz on 35 s episodes.
-#   python train.py --algo ppo --env MorphingGullWing-v1 --vec batched --threads 1
-# 3M steps (1794 s on the shared 2-core machine, 16 batched envs): strict success 93/100 on
-# the test set of its own 35 s episodes (the hold window 30-35 s), 70/100 on 30 s ones. No
-# action scale: each action is a command rate (action_mode "rate", 0.5 action units per s
-# at a unit action), so the commands are smooth by construction.
+# PPO from scratch on MorphingGullWing-v1 (no demonstrations), antisymmetric layout, and
+# with --env-kwargs actuation=independent the independent one (docs/rl.md):
+#   python train.py --algo ppo --env MorphingGullWing-v1 --vec batched --seed 0
+# The task's choices, each in env_kwargs below: the wings commanded by rate actions (each
+# action a command rate, 0.5 action units per s at a unit action, so the commands are
+# smooth by construction) at 10 Hz, 35 s episodes (the hold window 30-35 s, 7-12 s after
+# the longest reference turn ends) and a reward led by the heading term. 3M env steps,
+# about 12 min on one core of a 2-core machine (16 batched envs). No action scale.
 MorphingGullWing-v1:
   n_envs: 16
   n_timesteps: !!float 3e6
@@ -64,3 +65,4 @@ MorphingGullWing-v1:
     success_roll_p2p_deg: 5.0
     success_cmd_rate_deg_s: 20.0
     success_no_stop_contact: true
+    command_margin_deg: 2.0

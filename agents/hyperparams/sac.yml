@@ -28,3 +28,37 @@ MorphingGullWing-v0:
   env_kwargs:
     actuation: antisymmetric
     step_diagnostics: false
+
+# SAC from scratch on MorphingGullWing-v1, antisymmetric layout, on PPO's task settings
+# (rate actions at 10 Hz, 35 s episodes, the same reward; docs/rl.md):
+#   python train.py --algo sac --env MorphingGullWing-v1 --vec batched --seed 0
+# 8 batched envs, two gradient steps per 8 env steps, 1M env steps.
+MorphingGullWing-v1:
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  learning_rate: !!float 3e-4
+  buffer_size: 1000000
+  learning_starts: 10000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 2
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-3.0)"
+  env_kwargs:
+    actuation: antisymmetric
+    step_diagnostics: false
+    control_hz: 10.0
+    episode_s: 35.0
+    action_mode: rate
+    # alive 1.0 and morph_energy/termination 0 (defaults); the penalties sum below alive
+    reward_weights: {heading: 0.7, altitude: 0.15, airspeed: 0.05, sideslip: 0.05, control_rate: 0.0}
+    # v1's own kwargs, listed so that the run's config.yml says what it trained on
+    actuator_rate_limit_deg_s: [40.0, 70.0]
+    success_roll_p2p_deg: 5.0
+    success_cmd_rate_deg_s: 20.0
+    success_no_stop_contact: true
+    command_margin_deg: 2.0

@@ -174,6 +174,7 @@ class EnvConfig:
     success_cmd_rate_deg_s: float | None = None
     success_no_stop_contact: bool = False
     actuator_rate_limit_deg_s: tuple | None = None
+    command_margin_deg: float = 0.0  # the servos' travel limits this far inside the stops
     trim_gull_deg: float | str | None = "auto"  # "auto": 0 antisymmetric, None independent
     action_mode: str = "absolute"
     action_rate: object = None  # an array per action channel with action_mode="rate"
@@ -194,6 +195,7 @@ class EnvConfig:
     w20: float = field(init=False)  # m/s, the turbulence's wind at 20 ft
     criterion: SuccessCriterion = field(init=False)
     actuator_rate_limit: dict | None = field(init=False)  # morph name -> rad/s
+    command_margin: float = field(init=False)  # rad
     action_names: tuple = field(init=False)
 
     def __post_init__(self):
@@ -325,6 +327,10 @@ class EnvConfig:
             no_stop_contact=self.success_no_stop_contact,
         )
         self.actuator_rate_limit = check_rate_limits(self.actuator_rate_limit_deg_s)
+        self.command_margin_deg = check_number(
+            "command_margin_deg", self.command_margin_deg, 0.0, 10.0, unit="deg"
+        )
+        self.command_margin = math.radians(self.command_margin_deg)
         if self.task == "turn":
             t_turn = self.turn_start + HeadingProfile.duration_of(
                 math.radians(self.heading_change[1]), self.turn_rate, self.turn_accel
@@ -354,7 +360,7 @@ ENV_ATTRIBUTES = (
     "weights", "step_diagnostics", "max_morph_velocity_ratio", "altitude_band",
     "airspeed_band", "max_roll", "max_pitch", "success_heading_tol", "success_altitude_tol",
     "success_hold_s", "criterion", "actuator_rate_limit", "action_names", "action_mode",
-    "action_rate",
+    "action_rate", "command_margin_deg",
 )  # fmt: skip
 
 __all__ = ["ENV_ATTRIBUTES", "EnvConfig", "check_choice", "check_number", "check_range"]

@@ -169,8 +169,8 @@ class StepConstants(NamedTuple):
     command_matrix: np.ndarray  # (n, n_actions - 1) rad per unit action
     command_pinv: np.ndarray | None  # its pseudo-inverse (action_mode="rate")
     rate_step: np.ndarray | None  # action units per control step at a unit rate action
-    q_lower: np.ndarray  # (n,) rad, the hinge limits
-    q_upper: np.ndarray
+    cmd_lower: np.ndarray  # (n,) rad, the command limits (the stops less the margin)
+    cmd_upper: np.ndarray
     q_mid: np.ndarray  # (n,) rad, their mid-point and half-range (observation scaling)
     q_half: np.ndarray
     lever: np.ndarray  # (n,) m per rad, the morph velocity's lever arms

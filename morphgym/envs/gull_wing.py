@@ -160,6 +160,7 @@ class MorphingGullWingEnv(gym.Env):
         success_cmd_rate_deg_s: float | None = None,
         success_no_stop_contact: bool = False,
         actuator_rate_limit_deg_s=None,
+        command_margin_deg: float = 0.0,
         trim_gull_deg: float | str | None = "auto",
         action_mode: str = "absolute",
         action_rate=None,
@@ -182,6 +183,9 @@ class MorphingGullWingEnv(gym.Env):
         self.q_hi = self.ac.q_upper.copy()
         self._q_mid = 0.5 * (self.q_lo + self.q_hi)
         self._q_half = 0.5 * (self.q_hi - self.q_lo)
+        # the servos' travel limits: every command stops command_margin_deg inside the stops
+        self.cmd_lo = self.q_lo + cfg.command_margin
+        self.cmd_hi = self.q_hi - cfg.command_margin
         self._lever = morph_levers(self.ac, self._ac_key, mesh)
 
         # action -> command map: q_cmd = q_trim + B @ a[:-1], throttle = thr_trim + s a[-1]
@@ -458,7 +462,7 @@ class MorphingGullWingEnv(gym.Env):
             self._bad_action(a)
         u = rate_to_absolute(
             np.asarray(self._prev_a, np.float64)[None, :], a[None, :], self._rate_step,
-            self._q_trim[None, :], self._B, self._P, self.q_lo, self.q_hi,
+            self._q_trim[None, :], self._B, self._P, self.cmd_lo, self.cmd_hi,
             np.array([self._thr_trim]), THROTTLE_SCALE,
         )  # fmt: skip
         return u[0]
@@ -491,7 +495,7 @@ class MorphingGullWingEnv(gym.Env):
         terms and record filled in place)."""
         F, Ix, U8, T32, meta, S = self._packed
         return K.fused_step_packed(
-            a_in, self._q_trim, self._B, self.q_lo, self.q_hi, self._thr_trim, THROTTLE_SCALE,
+            a_in, self._q_trim, self._B, self.cmd_lo, self.cmd_hi, self._thr_trim, THROTTLE_SCALE,
             self._prev_a, a, cmd, self._y, self._t, self._t0, self._prf, self.dt,
             self._stepper.h, self.substeps, F, Ix, U8, T32, meta, S, self.step_diagnostics,
             self._diag, self._par, self._wind, self._q_mid, self._q_half, self._lever,
@@ -559,7 +563,7 @@ class MorphingGullWingEnv(gym.Env):
         """The constants of this env's compiled step (the same for every episode)."""
         rate = self.action_rate is not None
         return StepConstants(self._B, self._P if rate else None,
-                             self._rate_step if rate else None, self.q_lo, self.q_hi,
+                             self._rate_step if rate else None, self.cmd_lo, self.cmd_hi,
                              self._q_mid, self._q_half, self._lever)  # fmt: skip
 
     def step_arrays(self) -> StepArrays:
@@ -613,6 +617,8 @@ class MorphingGullWingEnv(gym.Env):
             "altitude_ref": self.h_ref,
             "q_lower": self.q_lo.copy(),
             "q_upper": self.q_hi.copy(),
+            "cmd_lower": self.cmd_lo.copy(),
+            "cmd_upper": self.cmd_hi.copy(),
         }
 
     def _action_array(self, action) -> np.ndarray:
@@ -625,7 +631,7 @@ class MorphingGullWingEnv(gym.Env):
         buf = np.empty(self._na + self.n + 1)  # one allocation for both (hot path)
         a_c = buf[: self._na]
         cmd = buf[self._na :]
-        da_sq = K.command_into(a, self._q_trim, self._B, self.q_lo, self.q_hi, self._thr_trim,
+        da_sq = K.command_into(a, self._q_trim, self._B, self.cmd_lo, self.cmd_hi, self._thr_trim,
                                THROTTLE_SCALE, self._prev_a, a_c, cmd)  # fmt: skip
         if da_sq < 0.0:
             self._bad_action(a)

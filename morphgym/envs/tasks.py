@@ -94,6 +94,7 @@ REWARD_TERMS = (
     "control_rate",
     "morph_energy",
     "termination",
+    "roll_rate",
 )
 DEFAULT_WEIGHTS = {
     "alive": 1.0,
@@ -104,6 +105,7 @@ DEFAULT_WEIGHTS = {
     "control_rate": 0.1,
     "morph_energy": 0.0,
     "termination": 0.0,
+    "roll_rate": 0.0,
 }
 # error scales of the saturating quadratic penalties min((e / scale)^2, 1)
 HEADING_SCALE = math.radians(30.0)
@@ -111,6 +113,7 @@ ALTITUDE_SCALE = 30.0  # m
 AIRSPEED_SCALE = 10.0  # m/s
 SIDESLIP_SCALE = math.radians(5.0)
 MORPH_RATE_SCALE = 2.0  # rad/s
+ROLL_RATE_SCALE = math.radians(10.0)  # rad/s, the body roll rate p
 
 
 def check_weights(weights) -> dict:
@@ -141,8 +144,12 @@ def _sat(e: float, scale: float) -> float:
     return min(x * x, 1.0)
 
 
-def reward_terms(w, e_psi, e_h, e_V, beta, da_sq_mean, p_sq_mean, terminated) -> dict:
-    """The named reward terms (see the env docstring); their sum is the reward."""
+def reward_terms(w, e_psi, e_h, e_V, beta, da_sq_mean, p_sq_mean, terminated,
+                 roll_rate=0.0) -> dict:  # fmt: skip
+    """The named reward terms (see the env docstring); their sum is the reward.
+
+    ``roll_rate``: the body roll rate p (rad/s); its term damps a rocking bank, which the
+    tracking terms do not see (a weight of 0 leaves the reward's bits as they were)."""
     return {
         "alive": w["alive"],
         "heading": -w["heading"] * _sat(e_psi, HEADING_SCALE),
@@ -152,6 +159,7 @@ def reward_terms(w, e_psi, e_h, e_V, beta, da_sq_mean, p_sq_mean, terminated) ->
         "control_rate": -w["control_rate"] * min(da_sq_mean / 4.0, 1.0),
         "morph_energy": -w["morph_energy"] * min(p_sq_mean / MORPH_RATE_SCALE**2, 1.0),
         "termination": -w["termination"] if terminated else 0.0,
+        "roll_rate": -w["roll_rate"] * _sat(roll_rate, ROLL_RATE_SCALE) if w["roll_rate"] else 0.0,
     }
 
 

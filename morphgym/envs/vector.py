@@ -235,7 +235,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         c, cfg = self.constants, self.config
         s = self.stepper.single
         K.fused_steps_batch(  # the rows that do not run leave their actions unread
-            run, actions, self._QT, c.command_matrix, c.q_lower, c.q_upper, self._THT,
+            run, actions, self._QT, c.command_matrix, c.cmd_lower, c.cmd_upper, self._THT,
             THROTTLE_SCALE, self._PREV, self._AC, self._CMD, self._Y, self._T, self._T0,
             self._PRF, cfg.dt, s.h, self.n_sub, s.fp.model, s.src, self.stepper.B,
             cfg.step_diagnostics, self._D,
@@ -296,7 +296,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
             c = self.constants
             actions = rate_to_absolute(
                 self._PREV, actions, c.rate_step, self._QT, c.command_matrix, c.command_pinv,
-                c.q_lower, c.q_upper, self._THT, THROTTLE_SCALE,
+                c.cmd_lower, c.cmd_upper, self._THT, THROTTLE_SCALE,
             )  # fmt: skip
         self._run(run, actions)
         OI, OF = self._OI, self._OF

@@ -64,7 +64,7 @@ def test_ppo_smoke_and_resume(runner, tmp_path):
         cfg["env_kwargs"]["task"] == "hold" and cfg["env_kwargs"]["actuation"] == "antisymmetric"
     )
     assert cfg["hyperparams"]["n_steps"] == 64
-    assert cfg["vec"] == "SubprocVecEnv"
+    assert cfg["vec"] == "MorphingGullWingVectorEnv"  # --vec auto: the env's batched env
     # resume: continues from the newest checkpoint up to the new total
     p = runner(["train.py", "--resume", str(run), "--timesteps", "256", "--no-progress"])
     assert p.returncode == 0, p.stderr[-3000:]

@@ -139,7 +139,7 @@ def test_antisymmetric_positive_is_the_right_turn_sense():
 
 
 def test_reward_terms_sum_to_reward_exactly():
-    env = make(reward_weights={"morph_energy": 0.05, "termination": 5.0})
+    env = make(reward_weights={"morph_energy": 0.05, "termination": 5.0, "roll_rate": 0.1})
     env.reset(seed=1)
     rng = np.random.default_rng(1)
     seen = 0
@@ -161,10 +161,11 @@ def test_reward_terms_sum_to_reward_exactly():
         u = env.unwrapped
         psq = float(np.mean(u._state.p**2))
         ref = reward_terms(u.weights, info["heading_error"], info["altitude_error"],
-                           info["airspeed_error"], info["beta"], da_sq(u), psq, te)  # fmt: skip
+                           info["airspeed_error"], info["beta"], da_sq(u), psq, te,
+                           u._state.omega_b[0])  # fmt: skip
         for k in REWARD_TERMS:
             assert terms[k] == pytest.approx(ref[k], rel=1e-9, abs=1e-12), k
-        seen += terms["control_rate"] != 0.0
+        seen += terms["control_rate"] != 0.0 and terms["roll_rate"] != 0.0
         prev = env.unwrapped._prev_a.copy()
         if te or tr:
             env.reset()

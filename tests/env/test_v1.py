@@ -158,7 +158,9 @@ MODES = ("lqr", "dither", "random", "stop")
 
 
 def test_v1_is_success_agrees_with_episode_quality():
-    env = gym.make(ENV_ID_V1, actuation="antisymmetric")
+    # the commands may reach the stops here (command_margin_deg=0), so that the "stop"
+    # episode has its stop contact; the criterion is v1's
+    env = gym.make(ENV_ID_V1, actuation="antisymmetric", command_margin_deg=0.0)
     u = env.unwrapped
     ctrl = _lqr(env)
     got = {}
