@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 
 import numpy as np
 
@@ -55,6 +56,22 @@ def sidecars(model_path: str) -> tuple[str | None, dict]:
     return vn, meta
 
 
+def policy_name(model_path: str) -> str:
+    """A saved policy's name: its file stem (``ppo_antisymmetric_v1``), or for a train.py
+    run directory's files the run's name (``runs/ppo_s0/model.zip`` -> ``ppo_s0``,
+    ``.../best_model/best_model.zip`` -> ``ppo_s0:best``, a checkpoint -> ``ppo_s0@N``)."""
+    stem = os.path.basename(model_path)[: -len(".zip")]
+    d = os.path.dirname(os.path.abspath(model_path))
+    if stem == "model":
+        return os.path.basename(d)
+    if stem == "best_model":
+        return os.path.basename(os.path.dirname(d)) + ":best"
+    m = re.fullmatch(r"model_(\d+)_steps", stem)
+    if m and os.path.basename(d) == "checkpoints":
+        return f"{os.path.basename(os.path.dirname(d))}@{m.group(1)}"
+    return stem
+
+
 class SB3Policy:
     """A saved SB3 model (and its frozen observation normalisation) as a controller.
 
@@ -72,7 +89,7 @@ class SB3Policy:
         self.model, self.vn, self.env_differences = load_policy(
             model_path, self.vn_path, self.meta, env, device
         )
-        self.name = os.path.basename(model_path)[: -len(".zip")]
+        self.name = policy_name(model_path)
         self.deterministic = deterministic
         if self.vn is not None:  # VecNormalize without its venv: only the stats
             self.vn.training = False
