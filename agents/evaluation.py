@@ -22,6 +22,7 @@ COLUMNS = (
     ("strict_success_ci95", "95% CI", "ci"),
     ("success_rate", "env success", "{:.0%}"),
     ("roll_p2p_deg", "roll p-p deg", "{:.1f}"),
+    ("pitch_p2p_deg", "pitch p-p deg", "{:.1f}"),
     ("bank_rmse_deg", "bank RMSE deg", "{:.1f}"),
     ("peak_roll_deg", "peak roll deg", "{:.0f}"),
     ("stop_contact_episodes", "eps at stop", "{:d}"),

@@ -199,7 +199,8 @@ def protocol_criterion(env):
     if c.strict:
         return c
     d = SuccessCriterion()
-    return replace(c, roll_p2p=d.roll_p2p, cmd_rate=d.cmd_rate, no_stop_contact=d.no_stop_contact)
+    return replace(c, roll_p2p=d.roll_p2p, pitch_p2p=d.pitch_p2p, cmd_rate=d.cmd_rate,
+                   no_stop_contact=d.no_stop_contact)  # fmt: skip
 
 
 def flight_quality(env, terminated: bool) -> dict:
@@ -241,6 +242,7 @@ def aggregate(episodes: list[dict]) -> dict:
         "strict_success_ci95": [lo, hi],
         "strict_successes": k_strict,
         "roll_p2p_deg": median("roll_p2p_deg"),
+        "pitch_p2p_deg": median("pitch_p2p_deg"),
         "bank_rmse_deg": median("bank_rmse_deg"),
         "peak_roll_deg": median("peak_roll_deg"),
         "stop_contact_episodes": sum(e.get("stop_contacts", 0) > 0 for e in episodes),

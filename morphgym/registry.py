@@ -15,6 +15,8 @@ V1_KWARGS = {
     # the settled criterion: no roll oscillation, no stop contact, no chatter over the
     # hold window, besides v0's heading and altitude tolerances
     "success_roll_p2p_deg": 5.0,
+    # no porpoising: pitch peak to peak over the hold window (lqr, pid <= 0.8 deg)
+    "success_pitch_p2p_deg": 2.0,
     "success_cmd_rate_deg_s": 20.0,
     "success_no_stop_contact": True,
     # rate-limited actuators of a servo class that fits the vehicle (docs/actuators.md)

@@ -171,6 +171,7 @@ class EnvConfig:
     success_altitude_tol_m: float = 30.0
     success_hold_s: float = 5.0
     success_roll_p2p_deg: float | None = None
+    success_pitch_p2p_deg: float | None = None
     success_cmd_rate_deg_s: float | None = None
     success_no_stop_contact: bool = False
     actuator_rate_limit_deg_s: tuple | None = None
@@ -317,12 +318,18 @@ class EnvConfig:
         self.success_no_stop_contact = check_flag(
             "success_no_stop_contact", self.success_no_stop_contact
         )
+        self.success_pitch_p2p_deg = _optional(
+            check_number, "success_pitch_p2p_deg", self.success_pitch_p2p_deg, 0.0, 180.0,
+            True, "deg",
+        )  # fmt: skip
         roll_tol, rate_tol = self.success_roll_p2p_deg, self.success_cmd_rate_deg_s
+        pitch_tol = self.success_pitch_p2p_deg
         self.criterion = SuccessCriterion(
             heading_tol=self.success_heading_tol,
             altitude_tol=self.success_altitude_tol,
             hold_s=self.success_hold_s,
             roll_p2p=None if roll_tol is None else math.radians(roll_tol),
+            pitch_p2p=None if pitch_tol is None else math.radians(pitch_tol),
             cmd_rate=None if rate_tol is None else math.radians(rate_tol),
             no_stop_contact=self.success_no_stop_contact,
         )

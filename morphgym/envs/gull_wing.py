@@ -157,6 +157,7 @@ class MorphingGullWingEnv(gym.Env):
         success_altitude_tol_m: float = 30.0,
         success_hold_s: float = 5.0,
         success_roll_p2p_deg: float | None = None,
+        success_pitch_p2p_deg: float | None = None,
         success_cmd_rate_deg_s: float | None = None,
         success_no_stop_contact: bool = False,
         actuator_rate_limit_deg_s=None,

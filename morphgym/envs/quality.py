@@ -47,7 +47,7 @@ STOP_TOL_RAD = 1e-9  # on the stop: the plastic impact clamps q exactly to the l
 class SuccessCriterion:
     """The thresholds of ``info["is_success"]`` (env kwargs ``success_*``).
 
-    ``roll_p2p`` (rad) and ``cmd_rate`` (rad/s) of None are not checked;
+    ``roll_p2p``, ``pitch_p2p`` (rad) and ``cmd_rate`` (rad/s) of None are not checked;
     ``no_stop_contact=False`` does not check the stops (v0's criterion: tracking only).
     """
 
@@ -55,18 +55,26 @@ class SuccessCriterion:
     altitude_tol: float = 30.0  # m
     hold_s: float = 5.0  # s
     roll_p2p: float | None = math.radians(5.0)  # rad
+    pitch_p2p: float | None = math.radians(2.0)  # rad: a porpoising limit cycle fails
     cmd_rate: float | None = math.radians(20.0)  # rad/s
     no_stop_contact: bool = True
 
     @property
     def strict(self) -> bool:
-        return self.roll_p2p is not None or self.cmd_rate is not None or self.no_stop_contact
+        return (self.roll_p2p is not None or self.pitch_p2p is not None
+                or self.cmd_rate is not None or self.no_stop_contact)  # fmt: skip
 
 
 def roll_of(Y: np.ndarray) -> np.ndarray:
     """Body roll angle (rad) of each state row (quaternion scalar first, 3:7)."""
     q0, q1, q2, q3 = Y[:, 3], Y[:, 4], Y[:, 5], Y[:, 6]
     return np.arctan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
+
+
+def pitch_of(Y: np.ndarray) -> np.ndarray:
+    """Body pitch angle (rad) of each state row."""
+    q0, q1, q2, q3 = Y[:, 3], Y[:, 4], Y[:, 5], Y[:, 6]
+    return np.arcsin(np.clip(2.0 * (q0 * q2 - q3 * q1), -1.0, 1.0))
 
 
 def heading_of(Y: np.ndarray) -> np.ndarray:
@@ -95,15 +103,18 @@ def _rate_rms(QC: np.ndarray, dt: float) -> np.ndarray:
 
 def window_checks(Y, QC, n: int, lower, upper, dt: float, crit: SuccessCriterion) -> dict:
     """The strict criterion's checks over the hold window of a record (rows 0..k):
-    {"roll_p2p": rad, "stop_contact": bool, "cmd_rate_rms": rad/s (largest channel)}."""
+    {"roll_p2p": rad, "pitch_p2p": rad, "stop_contact": bool, "cmd_rate_rms": rad/s
+    (largest channel)}."""
     i0 = window_rows(Y.shape[0], crit.hold_s, dt)
     Yw = Y[i0:]
     roll = roll_of(Yw)
+    pitch = pitch_of(Yw)
     Qw = Yw[:, 13 : 13 + n]
     # the commands' rate over the window: steps i0+1..k (each against the one before)
     rate = _rate_rms(QC[i0:], dt)
     return {
         "roll_p2p": float(roll.max() - roll.min()) if roll.size else 0.0,
+        "pitch_p2p": float(pitch.max() - pitch.min()) if pitch.size else 0.0,
         "stop_contact": bool(on_stop(Qw, lower, upper).any()),
         "cmd_rate_rms": float(rate.max()) if rate.size else 0.0,
     }
@@ -114,6 +125,8 @@ def is_success(checks: dict, tracking_ok: bool, terminated: bool, crit: SuccessC
     if terminated or not tracking_ok:
         return False
     if crit.roll_p2p is not None and checks["roll_p2p"] > crit.roll_p2p:
+        return False
+    if crit.pitch_p2p is not None and checks["pitch_p2p"] > crit.pitch_p2p:
         return False
     if crit.no_stop_contact and checks["stop_contact"]:
         return False
@@ -174,6 +187,7 @@ def episode_quality(rec: dict, dt: float, gulls: tuple[int, int], crit: SuccessC
         "strict_success": is_success(w, tracking, terminated, crit),
         "tracking_hold": tracking,
         "roll_p2p_deg": deg(w["roll_p2p"]),
+        "pitch_p2p_deg": deg(w["pitch_p2p"]),
         "stop_contact_hold": w["stop_contact"],
         "cmd_rate_rms_deg_s": deg(w["cmd_rate_rms"]),
         "stop_contacts": onsets,

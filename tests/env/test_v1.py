@@ -175,7 +175,8 @@ def test_v1_is_success_agrees_with_episode_quality():
             k += 1
             done = term or trunc
         checks = info["success_checks"]
-        assert set(checks) == {"roll_p2p", "stop_contact", "cmd_rate_rms", "tracking"}
+        assert set(checks) == {"roll_p2p", "pitch_p2p", "stop_contact", "cmd_rate_rms",
+                               "tracking"}  # fmt: skip
         e = _quality(u, term)
         assert info["is_success"] == e["strict_success"], mode
         assert checks["tracking"] == e["tracking_hold"], mode
@@ -241,8 +242,9 @@ def test_v1_batched_is_success_agrees_with_episode_quality_and_single_envs(one_n
                 continue
             assert vinfo["_is_success"][i] and vinfo["_success_checks"][i]
             sc = vinfo["success_checks"]
-            checks = {key: sc[key][i].item() for key in ("roll_p2p", "stop_contact",
-                                                         "cmd_rate_rms", "tracking")}  # fmt: skip
+            checks = {key: sc[key][i].item() for key in ("roll_p2p", "pitch_p2p",
+                                                         "stop_contact", "cmd_rate_rms",
+                                                         "tracking")}  # fmt: skip
             u = vec.unwrapped.envs[i]  # its record: the ended episode until the next step
             e = _quality(u, bool(term[i]))
             assert bool(vinfo["is_success"][i]) == e["strict_success"], MODES[i]
@@ -268,6 +270,8 @@ def test_v1_batched_is_success_agrees_with_episode_quality_and_single_envs(one_n
     "kw",
     [
         {"success_roll_p2p_deg": -1},
+        {"success_pitch_p2p_deg": 0.0},
+        {"success_pitch_p2p_deg": "2"},
         {"success_roll_p2p_deg": 0.0},
         {"success_roll_p2p_deg": math.nan},
         {"success_roll_p2p_deg": "5"},

@@ -263,13 +263,15 @@ def test_tracking_ignores_the_state_before_the_window():
 
 
 def test_is_success_thresholds_are_inclusive_and_strict_flag():
-    c = {"roll_p2p": 0.1, "stop_contact": False, "cmd_rate_rms": 0.2}
-    crit = SuccessCriterion(roll_p2p=0.1, cmd_rate=0.2)
+    c = {"roll_p2p": 0.1, "pitch_p2p": 0.03, "stop_contact": False, "cmd_rate_rms": 0.2}
+    crit = SuccessCriterion(roll_p2p=0.1, pitch_p2p=0.03, cmd_rate=0.2)
     assert is_success(c, True, False, crit)
     assert not is_success(dict(c, roll_p2p=0.1 + 1e-12), True, False, crit)
+    assert not is_success(dict(c, pitch_p2p=0.03 + 1e-12), True, False, crit)
     assert not is_success(dict(c, cmd_rate_rms=0.2 + 1e-12), True, False, crit)
     assert SuccessCriterion().strict
-    assert not SuccessCriterion(roll_p2p=None, cmd_rate=None, no_stop_contact=False).strict
+    assert not SuccessCriterion(roll_p2p=None, pitch_p2p=None, cmd_rate=None,
+                                no_stop_contact=False).strict  # fmt: skip
     assert SuccessCriterion(roll_p2p=None, cmd_rate=None, no_stop_contact=True).strict
 
 
