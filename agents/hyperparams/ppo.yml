@@ -59,7 +59,7 @@ MorphingGullWing-v1:
     episode_s: 35.0
     action_mode: rate
     # alive 1.0 and morph_energy/termination 0 (defaults); the penalties sum below alive
-    reward_weights: {heading: 0.7, altitude: 0.15, airspeed: 0.05, sideslip: 0.05, control_rate: 0.0, roll_rate: 0.1}
+    reward_weights: {heading: 0.7, altitude: 0.15, airspeed: 0.05, sideslip: 0.05, control_rate: 0.0, roll_rate: 0.1, pitch_rate: 0.1}
     # v1's own kwargs, listed so that the run's config.yml says what it trained on
     actuator_rate_limit_deg_s: [40.0, 70.0]
     success_roll_p2p_deg: 5.0

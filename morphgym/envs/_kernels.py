@@ -144,8 +144,8 @@ def command_into(a, q_trim, B, lo, hi, thr_trim, thr_scale, prev, a_out, cmd):
 # par: the scalar inputs of post_step_into, by index
 P_VREF, P_HREF, P_PSIREF, P_RREF, P_TMAX, P_TARGET = 0, 1, 2, 3, 4, 5
 P_ALTBAND, P_VBAND, P_MAXROLL, P_MAXPITCH, P_MAXRATIO = 6, 7, 8, 9, 10
-P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, 9 of them
-N_PAR = P_W + 9
+P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, 10 of them
+N_PAR = P_W + 10
 # reward error scales: one definition, in morphgym.envs.tasks
 R_HEADING = _tasks.HEADING_SCALE
 R_ALT = _tasks.ALTITUDE_SCALE
@@ -153,6 +153,7 @@ R_V = _tasks.AIRSPEED_SCALE
 R_BETA = _tasks.SIDESLIP_SCALE
 R_P = _tasks.MORPH_RATE_SCALE
 R_ROLLRATE = _tasks.ROLL_RATE_SCALE
+R_PITCHRATE = _tasks.PITCH_RATE_SCALE
 
 
 @njit(cache=True)
@@ -197,6 +198,7 @@ def post_step_into(y, n, par, wind_e, q_mid, q_half, lever, prev_a, obs, aux, te
     terms[6] = -w[6] * min(aux[10] / (R_P * R_P), 1.0)
     terms[7] = -w[7] if code != OK else 0.0
     terms[8] = -w[8] * _sat(y[10], R_ROLLRATE) if w[8] != 0.0 else 0.0  # p, the roll rate
+    terms[9] = -w[9] * _sat(y[11], R_PITCHRATE) if w[9] != 0.0 else 0.0  # q, the pitch rate
     et = par[P_TARGET] - yaw
     et = (et + math.pi) % (2.0 * math.pi) - math.pi
     aux[11] = et

@@ -95,6 +95,7 @@ REWARD_TERMS = (
     "morph_energy",
     "termination",
     "roll_rate",
+    "pitch_rate",
 )
 DEFAULT_WEIGHTS = {
     "alive": 1.0,
@@ -106,6 +107,7 @@ DEFAULT_WEIGHTS = {
     "morph_energy": 0.0,
     "termination": 0.0,
     "roll_rate": 0.0,
+    "pitch_rate": 0.0,
 }
 # error scales of the saturating quadratic penalties min((e / scale)^2, 1)
 HEADING_SCALE = math.radians(30.0)
@@ -114,6 +116,7 @@ AIRSPEED_SCALE = 10.0  # m/s
 SIDESLIP_SCALE = math.radians(5.0)
 MORPH_RATE_SCALE = 2.0  # rad/s
 ROLL_RATE_SCALE = math.radians(10.0)  # rad/s, the body roll rate p
+PITCH_RATE_SCALE = math.radians(10.0)  # rad/s, the body pitch rate q
 
 
 def check_weights(weights) -> dict:
@@ -145,11 +148,12 @@ def _sat(e: float, scale: float) -> float:
 
 
 def reward_terms(w, e_psi, e_h, e_V, beta, da_sq_mean, p_sq_mean, terminated,
-                 roll_rate=0.0) -> dict:  # fmt: skip
+                 roll_rate=0.0, pitch_rate=0.0) -> dict:  # fmt: skip
     """The named reward terms (see the env docstring); their sum is the reward.
 
-    ``roll_rate``: the body roll rate p (rad/s); its term damps a rocking bank, which the
-    tracking terms do not see (a weight of 0 leaves the reward's bits as they were)."""
+    ``roll_rate``, ``pitch_rate``: the body rates p and q (rad/s); their terms damp a
+    rocking bank and porpoising, which the tracking terms do not see (weights of 0 leave
+    the reward's bits as they were)."""
     return {
         "alive": w["alive"],
         "heading": -w["heading"] * _sat(e_psi, HEADING_SCALE),
@@ -160,6 +164,9 @@ def reward_terms(w, e_psi, e_h, e_V, beta, da_sq_mean, p_sq_mean, terminated,
         "morph_energy": -w["morph_energy"] * min(p_sq_mean / MORPH_RATE_SCALE**2, 1.0),
         "termination": -w["termination"] if terminated else 0.0,
         "roll_rate": -w["roll_rate"] * _sat(roll_rate, ROLL_RATE_SCALE) if w["roll_rate"] else 0.0,
+        "pitch_rate": -w["pitch_rate"] * _sat(pitch_rate, PITCH_RATE_SCALE)
+        if w["pitch_rate"]
+        else 0.0,
     }
 
 
