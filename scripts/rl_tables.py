@@ -77,8 +77,12 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     rows = []
     for item in a.files:
-        name, _, rest = item.partition("=")
+        name, sep, rest = item.partition("=")
         path, _, run = rest.partition(":")
+        if not sep or not name or not os.path.isfile(path):
+            p.error(f"{item!r}: expected NAME=JSON[:RUN_DIR] with JSON an existing eval.py file")
+        if run and not os.path.isdir(run):
+            p.error(f"{item!r}: RUN_DIR {run!r} is not a directory")
         res = load(path)
         key = name if name in res else next(iter(res))
         rows.append((name, res[key], training(run or None)))
