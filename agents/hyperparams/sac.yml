@@ -32,9 +32,9 @@ MorphingGullWing-v0:
 # SAC from scratch on MorphingGullWing-v1, antisymmetric layout, on PPO's task settings
 # (rate actions at 10 Hz, 35 s episodes, the same reward; docs/rl.md):
 #   python train.py --algo sac --env MorphingGullWing-v1 --vec batched --seed 0
-# 8 batched envs, two gradient steps per 8 env steps, 1M env steps.
+# 16 batched envs, two gradient steps per 16 env steps (one per 8), 1M env steps.
 MorphingGullWing-v1:
-  n_envs: 8
+  n_envs: 16
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   normalize: "{'norm_obs': True, 'norm_reward': False}"
