@@ -29,7 +29,7 @@ def _register_envs() -> None:
     module is imported by gym.make only)."""
     import gymnasium
 
-    from morphgym.registry import VERSIONS
+    from morphgym.registry import SPEC_LIMITS, VERSIONS
 
     for env_id, kwargs in VERSIONS.items():
         if env_id in gymnasium.registry:
@@ -40,9 +40,8 @@ def _register_envs() -> None:
             # gym.make_vec(..., vectorization_mode="vector_entry_point"): N aircraft per
             # compiled call (morphgym.envs.vector)
             vector_entry_point="morphgym.envs.vector:make_vector_env",
-            max_episode_steps=1500,  # 30 s at 50 Hz, the env's own default time limit
-            reward_threshold=1200.0,  # a mean of 0.8 of the best per-step reward
             kwargs=dict(kwargs),
+            **SPEC_LIMITS[env_id],
         )
 
 

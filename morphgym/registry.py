@@ -27,3 +27,13 @@ V1_KWARGS = {
 }
 
 VERSIONS = {ENV_ID_V0: {}, ENV_ID_V1: V1_KWARGS}
+
+# gymnasium.register's time limit and reward threshold per version. v0 registered a
+# TimeLimit of 1500 steps (30 s at its 50 Hz), which also cut any longer episode
+# (``episode_s=35`` at 50 Hz) before the env's own end. From v1 the env's ``episode_s``
+# is the only time limit (it truncates by itself, and so does the batched env), and no
+# reward threshold is claimed: the success criterion is the measure.
+SPEC_LIMITS = {
+    ENV_ID_V0: {"max_episode_steps": 1500, "reward_threshold": 1200.0},
+    ENV_ID_V1: {"max_episode_steps": None, "reward_threshold": None},
+}

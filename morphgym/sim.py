@@ -25,6 +25,7 @@ from morphgym.dynamics.eom import (
     MorphingEOM,
     air_data,
     air_data_rows,
+    check_wind_e,
     dcm_to_euler,
     euler_to_quat,
     quat_to_dcm,
@@ -72,6 +73,16 @@ class State:
     thrust: float
     q_cmd: np.ndarray
     throttle: float = 0.0
+
+    @classmethod
+    def from_vector(cls, t: float, y: np.ndarray, q_cmd, throttle: float) -> State:
+        """The state of the vector ``y`` (layout of :class:`~morphgym.dynamics.eom.Layout`)
+        at time ``t`` (s), with the commands ``q_cmd`` (rad) and ``throttle``; copies."""
+        L = Layout((y.shape[0] - 14) // 2)
+        return cls(
+            float(t), y[L.R].copy(), y[L.quat].copy(), y[L.V].copy(), y[L.w].copy(),
+            y[L.q].copy(), y[L.p].copy(), float(y[L.T]), np.array(q_cmd, float), float(throttle),
+        )  # fmt: skip
 
     @classmethod
     def rest(cls, aircraft, morph=None, **kw) -> State:
@@ -385,7 +396,7 @@ class Simulator:
             raise ValueError(f"aircraft {aircraft.name!r} has no mass parts: cannot simulate")
         self.ac = aircraft
         self.config = DynamicsConfig(
-            model=model, aero=aero, gravity=gravity, thrust=thrust, rho=rho, wind_e=tuple(wind_e)
+            model=model, aero=aero, gravity=gravity, thrust=thrust, rho=rho, wind_e=wind_e
         )
         self.integrator = integrator
         self.rtol = float(rtol)
@@ -441,6 +452,15 @@ class Simulator:
 
                 self.fast = FastPath(self)
 
+    def set_wind(self, wind_e) -> None:
+        """Give the simulator the wind ``wind_e`` (NED, m/s) for its next calls.
+
+        The wind is one array, ``config.wind_e``: the exact right-hand side, the
+        compiled path's environment record and the envelope checks hold that array
+        itself, so one write changes it for all of them.
+        """
+        self.config.wind_e[:] = check_wind_e(wind_e)
+
     # ---------------------------------------------------------------- helpers
     def _commands_at(self, cmd_fn, t, base_q, base_thr):
         c = cmd_fn(t)
@@ -472,7 +492,7 @@ class Simulator:
         """alpha, beta (rad) and airspeed (m/s) of one state."""
         L = self.layout
         C = quat_to_dcm(y[L.quat] / np.linalg.norm(y[L.quat]))
-        v = y[L.V] - C.T @ np.asarray(self.config.wind_e, float)
+        v = y[L.V] - C.T @ self.config.wind_e
         V, alpha, beta = air_data(float(v[0]), float(v[1]), float(v[2]))
         return alpha, beta, V
 
@@ -482,7 +502,7 @@ class Simulator:
         qt = Y[:, L.quat] / np.linalg.norm(Y[:, L.quat], axis=1, keepdims=True)
         w, x, y, z = qt.T
         # first three rows of C_eb^T (= columns of C_eb) applied to the wind
-        we = np.asarray(self.config.wind_e, float)
+        we = self.config.wind_e
         Ct = np.empty((len(Y), 3, 3))
         Ct[:, 0, 0], Ct[:, 1, 0], Ct[:, 2, 0] = (
             1 - 2 * (y * y + z * z),
@@ -698,20 +718,8 @@ class Simulator:
         return res, outs, wall, eom.n_evals - n0, builds
 
     def _state_from(self, t, y, like: State, cmd_fn, base_q, base_thr) -> State:
-        L = self.layout
         q_c, thr = self._commands_at(cmd_fn, t, base_q, base_thr)
-        return State(
-            float(t),
-            y[L.R].copy(),
-            y[L.quat].copy(),
-            y[L.V].copy(),
-            y[L.w].copy(),
-            y[L.q].copy(),
-            y[L.p].copy(),
-            float(y[L.T]),
-            q_c.copy(),
-            float(thr),
-        )
+        return State.from_vector(t, y, q_c, thr)
 
     def _run_rk4(self, t0, y0, T, dt_out, cmd_fn, base_q, base_thr, stop):
         """Exact fixed-step RK4: like the compiled path, the commands are held over each

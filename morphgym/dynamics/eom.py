@@ -363,7 +363,9 @@ class DynamicsConfig:
     gravity: bool = True
     thrust: bool = True
     rho: float = 1.225
-    wind_e: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # the simulator's one wind array: the exact right-hand side, the compiled path's
+    # environment record and the envelope checks all read it (Simulator.set_wind)
+    wind_e: np.ndarray = (0.0, 0.0, 0.0)
     g: float = G0
     geom_tol: float = 1e-8
 
@@ -375,9 +377,18 @@ class DynamicsConfig:
                 raise ValueError(f"{k}={getattr(self, k)!r}: expected True or False")
         if not (np.isfinite(self.rho) and self.rho > 0):
             raise ValueError(f"rho={self.rho!r}: must be finite and > 0 kg/m^3")
-        w = np.asarray(self.wind_e, dtype=float)
-        if w.shape != (3,) or not np.all(np.isfinite(w)):
-            raise ValueError(f"wind_e={self.wind_e!r}: expected 3 finite numbers (m/s, NED)")
+        self.wind_e = check_wind_e(self.wind_e)
+
+
+def check_wind_e(wind_e) -> np.ndarray:
+    """``wind_e`` (NED, m/s) as a new float array of 3 finite numbers, else ValueError."""
+    try:
+        w = np.array(wind_e, dtype=float)
+    except (TypeError, ValueError):
+        w = None
+    if w is None or w.shape != (3,) or not np.all(np.isfinite(w)):
+        raise ValueError(f"wind_e={wind_e!r}: expected 3 finite numbers (m/s, NED)")
+    return w
 
 
 class MorphingEOM:
@@ -413,7 +424,7 @@ class MorphingEOM:
         self.thrust_dir_b = np.asarray(prop.direction_b)
         self.thrust_point_b = np.asarray(prop.point_b)
         self.g_e = np.array([0.0, 0.0, config.g])
-        self.wind_e = np.asarray(config.wind_e, dtype=float)
+        self.wind_e = config.wind_e  # the config's array itself (Simulator.set_wind)
         self._q_aero = None
         self._mass_memo = None
         self._aero_cache = AeroBasisCache(vlm, config.rho) if vlm is not None else None

@@ -664,7 +664,7 @@ class FastPath:
             body_moments(mm.X0, mm.body, mm.m, mm._parent.shape[0] + 1),
         )  # fmt: skip  (delta 0: analytic mass derivatives, in the RHS and the hard stops)
         self.env = Environment(
-            np.array([0.0, 0.0, cfg.g]), np.array(cfg.wind_e, dtype=float), bool(cfg.gravity),
+            np.array([0.0, 0.0, cfg.g]), cfg.wind_e, bool(cfg.gravity),
             bool(cfg.thrust),
         )  # fmt: skip
         L = mm.X0.shape[0]

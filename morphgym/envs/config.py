@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from morphgym.dynamics.eom import check_wind_e
 from morphgym.envs.actions import ACTION_MODES, ACTION_NAMES, DEFAULT_ACTION_RATE
 from morphgym.envs.quality import SuccessCriterion
 from morphgym.envs.tasks import HeadingProfile, check_weights
@@ -120,8 +121,10 @@ def check_action_rates(v, mode, names) -> np.ndarray | None:
 
 
 def check_wind(v) -> np.ndarray:
-    w = np.asarray(v, dtype=float) if isinstance(v, tuple | list | np.ndarray) else None
-    if w is None or w.shape != (3,) or not np.all(np.isfinite(w)) or np.abs(w).max() > WIND_MAX:
+    """The env's wind: the simulator's check (:func:`morphgym.dynamics.eom.check_wind_e`)
+    and at most WIND_MAX m/s on each axis."""
+    w = check_wind_e(v)
+    if np.abs(w).max() > WIND_MAX:
         raise ValueError(f"wind_e={v!r}: expected 3 finite numbers (NED, m/s), |w| <= 50")
     return w
 

@@ -63,56 +63,66 @@ RESET_OPTIONS = ("heading_change_deg", "initial_state", "turbulence_seed")
 class MorphingGullWingEnv(gym.Env):
     """Fly the morphing gull-wing UAV of Obradovic & Subbarao (2011) with its wings.
 
-    A 50 kg, 2 m span UAV with no ailerons and no elevator: it is steered by folding
-    its wings (a gull angle per side, hinged at the root and at mid-semispan) and by
-    twin all-moving ruddervons, plus a throttle. The physics is morphgym's: a
-    vortex-lattice solve of the current shape (mesh preset ``mesh``, default "coarse",
-    148 panels) with the panels' own morphing velocity in the boundary condition, and
-    the full morphing equations of motion (time-varying inertia, moving CM, morphing
-    moments M1-M4 and forces F1-F4, second-order actuators), integrated by the compiled
-    fixed-step RK4 path (``integrator="rk4"``, ``substeps`` per control step, by default
-    the fewest of at most 20 ms) or by adaptive RK-Merson (``"rkm"``). On the RK4 path
-    the load basis comes from the table over the morph box (``aero="table"``) or is
-    built at the exact shape (``"exact"``); with the table and constant wind each
-    ``step`` is one compiled call (:meth:`_fused_call`: action mapping, actuators,
-    substeps, hard stops, envelope checks, record, reference, observation, reward terms,
-    termination checks), with turbulence the same as separate calls, and otherwise one
-    ``Simulator.step`` with the commands held (:meth:`_advance`). Folding a wing first
-    rolls the body the *wrong* way (the adverse M4 roll, strongest with
-    ``actuation="antisymmetric"``): that is what makes the problem hard.
+    ## Description
+    A 50 kg, 2 m span UAV with no ailerons and no elevator, steered by folding its
+    wings (a gull angle per side, hinged at the root and at mid-semispan), by twin
+    all-moving ruddervons and by a throttle. The physics is morphgym's: a vortex-lattice
+    solve of the current shape (``mesh``, default "coarse", 148 panels) with the panels'
+    morphing velocity in the boundary condition, and the full morphing equations of
+    motion (time-varying inertia, moving CM, morphing moments M1-M4 and forces F1-F4,
+    second-order actuators), by the compiled RK4 path (``substeps`` per control step,
+    by default the fewest of at most 20 ms; the load basis from the table over the
+    morph box, ``aero="table"``, or at the exact shape, ``"exact"``) or by adaptive
+    RK-Merson (``integrator="rkm"``). With the table and constant wind a step is one
+    compiled call (:meth:`_fused_call`), else one physics call (:meth:`_advance`).
+    Folding a wing first rolls the body the *wrong* way (the adverse M4 roll, strongest
+    with ``actuation="antisymmetric"``): that is what makes the problem hard.
+    ``task="turn"`` follows a heading change drawn in ``heading_change_deg`` from
+    ``turn_start_s`` (a trapezoidal rate profile), altitude and airspeed held;
+    ``"hold"`` holds the trim through moderate Dryden turbulence. docs/env.md is the
+    reference.
 
-    The reference is docs/env.md; in brief:
+    ## Action Space
+    ``Box(-1, 1, (5,) or (4,))``, commands about the episode's trim
+    (:mod:`morphgym.envs.actions`): ``"independent"`` (gull_left, gull_right,
+    ruddervon_left, ruddervon_right, throttle) or ``"antisymmetric"`` (a positive
+    antisymmetric gull moves the right wing toward the inverted gull: the paper's right
+    turn). Clipped to [-1, 1], then to the servos' travel limits and the throttle's
+    [0, 1]; NaN or inf raises ValueError naming the channel. ``action_mode="rate"``:
+    each action is a command rate, integrated before the step.
 
-    - **Tasks**: ``"turn"`` (a heading change drawn in ``heading_change_deg``, followed
-      from ``turn_start_s`` with a trapezoidal rate profile; altitude and airspeed held)
-      or ``"hold"`` (the trim through moderate Dryden turbulence by default).
-    - **Actions**: ``Box(-1, 1, (5,) or (4,))``, commands about the episode's trim
-      (:mod:`morphgym.envs.actions`): ``"independent"`` (gull_left, gull_right,
-      ruddervon_left, ruddervon_right, throttle) or ``"antisymmetric"`` (a positive
-      antisymmetric gull moves the right wing toward the inverted gull: the paper's
-      right turn). Clipped to [-1, 1], then to the hinge limits and the throttle's
-      [0, 1]; NaN or inf raises ValueError naming the channel. ``action_mode="rate"``:
-      each action is a command rate, integrated before the step.
-    - **Observations**: ``Box(-10, 10, (15 + 2 n + 1 + n_act,))`` (29 independent, 28
-      antisymmetric) of normalised flight, rates, attitude, tracking, morph, thrust and
-      previous-action entries (``observation="dict"``: the same as groups), with
-      ``sensor_noise`` on all but the previous action.
-    - **Reward**: ``sum(info["reward_terms"].values())`` exactly, the terms of
-      :data:`~morphgym.envs.tasks.REWARD_TERMS` weighted by ``reward_weights``.
-    - **Start**: the level trim at the reference airspeed on the env's mesh (on a 1 m/s
-      grid, cached; ``trim_gull_deg``), at an altitude drawn from ``altitude_range`` and
-      a random heading, with perturbations scaled by ``perturbation_scale``;
-      ``reset(options=...)`` takes ``heading_change_deg``, ``initial_state`` and
-      ``turbulence_seed``.
-    - **End**: terminated when the aircraft leaves the validity envelope
-      (``info["termination"]`` names it, ``info["termination_detail"]`` says more),
-      truncated after ``episode_s``; ``info["is_success"]`` on the last step
-      (:mod:`morphgym.envs.quality`).
+    ## Observation Space
+    ``Box(-10, 10, (15 + 2 n + 1 + n_act,))`` (29 independent, 28 antisymmetric) of
+    normalised flight, rates, attitude, tracking, morph, thrust and previous-action
+    entries (``observation="dict"``: the same as groups), with ``sensor_noise`` on all
+    but the previous action.
 
+    ## Rewards
+    ``sum(info["reward_terms"].values())`` exactly: the terms of
+    :data:`~morphgym.envs.tasks.REWARD_TERMS` weighted by ``reward_weights``.
+
+    ## Starting State
+    The level trim at the reference airspeed on the env's mesh (on a 1 m/s grid,
+    cached; ``trim_gull_deg``), at an altitude drawn from ``altitude_range`` and a random
+    heading, perturbed by ``perturbation_scale``. ``reset(options=...)`` takes
+    ``heading_change_deg``, ``initial_state`` and ``turbulence_seed``.
+
+    ## Episode End
+    Terminated when the aircraft leaves the validity envelope (``info["termination"]``
+    names it, ``info["termination_detail"]`` says more); truncated after ``episode_s``.
+    ``info["is_success"]`` on the last step (:mod:`morphgym.envs.quality`).
+
+    ## Arguments
     Every keyword is checked by :class:`~morphgym.envs.config.EnvConfig` (ValueError
-    naming it); :attr:`config` holds them, and the env keeps each setting as an
-    attribute of its own too (``env.dt``). v1 is this class with
-    :data:`morphgym.registry.V1_KWARGS` (docs/env.md, "Version history").
+    naming it, its value and the allowed range); :attr:`config` holds them, and the env
+    keeps each as an attribute too (``env.dt``). docs/env.md tables them.
+
+    ## Version History
+    - v1: this class with :data:`morphgym.registry.V1_KWARGS`: the settled success
+      criterion (roll and pitch peak to peak, stop contact, command rate), rate-limited
+      actuators, servo travel limits 2 deg inside the stops, and the episode's own time
+      limit only (docs/env.md, "Version history").
+    - v0: the class defaults, unchanged.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -224,12 +234,8 @@ class MorphingGullWingEnv(gym.Env):
         if self._st is None and self._y is not None:
             from morphgym.sim import State
 
-            y, n = self._y, self.n
-            self._st = State(
-                self._t, y[0:3].copy(), y[3:7].copy(), y[7:10].copy(), y[10:13].copy(),
-                y[13 : 13 + n].copy(), y[13 + n : 13 + 2 * n].copy(), float(y[13 + 2 * n]),
-                self._st_cmd[:n].copy(), float(self._st_cmd[n]),
-            )  # fmt: skip
+            c = self._st_cmd
+            self._st = State.from_vector(self._t, self._y, c[: self.n], c[self.n])
         return self._st
 
     @_state.setter
@@ -303,11 +309,6 @@ class MorphingGullWingEnv(gym.Env):
     def _trim(self, airspeed: float):
         return env_trim(self.ac, self._ac_key, self.mesh, airspeed, self.trim_gull_deg,
                         self.airspeed_range)  # fmt: skip
-
-    @property
-    def _rec(self) -> tuple:
-        """The record's arrays, in the order the compiled step writes them."""
-        return self.record.arrays
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed=None, options=None):
@@ -500,7 +501,7 @@ class MorphingGullWingEnv(gym.Env):
             self._prev_a, a, cmd, self._y, self._t, self._t0, self._prf, self.dt,
             self._stepper.h, self.substeps, F, Ix, U8, T32, meta, S, self.step_diagnostics,
             self._diag, self._par, self._wind, self._q_mid, self._q_half, self._lever,
-            self._obs, self._aux, self._terms, self._rec, k,
+            self._obs, self._aux, self._terms, self.record.arrays, k,
         )  # fmt: skip
 
     def finish_step(self, cmd, wind, t, psi_ref, r_ref, status, code, reward, diag):
@@ -678,19 +679,9 @@ class MorphingGullWingEnv(gym.Env):
         return self.record.history(self.sim, self._k, self._termination)
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() called without a render_mode; make the env with "
-                "render_mode='rgb_array' or 'human'"
-            )
-            return None
-        if self._y is None:
-            raise RuntimeError("render() before reset()")
-        if self._renderer is None:
-            from morphgym.envs.rendering import Renderer
+        from morphgym.envs.rendering import render_env
 
-            self._renderer = Renderer(self.ac, self.mesh, human=self.render_mode == "human")
-        return self._renderer.draw(self)
+        return render_env(self)
 
     def close(self):
         if self._renderer is not None:

@@ -132,3 +132,21 @@ class Renderer:
         if self.human:
             self._plt.close(self.fig)
         self.fig = None
+
+
+def render_env(env):
+    """``env.render()``: the frame of the env's ``render_mode`` (None, with gymnasium's
+    warning, when it has none); the env's Renderer is made on first use."""
+    if env.render_mode is None:
+        from gymnasium import logger
+
+        logger.warn(
+            "render() called without a render_mode; make the env with "
+            "render_mode='rgb_array' or 'human'"
+        )
+        return None
+    if env._y is None:
+        raise RuntimeError("render() before reset()")
+    if env._renderer is None:
+        env._renderer = Renderer(env.ac, env.mesh, human=env.render_mode == "human")
+    return env._renderer.draw(env)

@@ -154,18 +154,10 @@ def env_trim(ac, key, mesh, airspeed: float, gull_deg, airspeed_range):
 
 
 def set_wind(sim, wind_e) -> None:
-    """Give ``sim`` the wind ``wind_e`` (NED, m/s) for its next calls.
-
-    The simulator reads the wind from three places (its config for the envelope
-    checks, the exact right-hand side, the compiled path's environment tuple);
-    tests/env/test_env_physics.py checks that a step after this equals a step of a
-    Simulator built with that wind, bit for bit.
-    """
-    w = np.asarray(wind_e, float)
-    sim.config.wind_e = (float(w[0]), float(w[1]), float(w[2]))
-    sim.eom.wind_e[:] = w
-    if sim.fast is not None:
-        sim.fast.env[1][:] = w
+    """Give ``sim`` the wind ``wind_e`` (NED, m/s) for its next calls
+    (:meth:`morphgym.sim.Simulator.set_wind`); tests/env/test_env_physics.py checks that
+    a step after this equals a step of a Simulator built with that wind, bit for bit."""
+    sim.set_wind(wind_e)
 
 
 # uniform half-widths of the start perturbations at perturbation_scale = 1

@@ -27,6 +27,32 @@ def test_registered_with_limits():
     assert spec.entry_point == "morphgym.envs.gull_wing:MorphingGullWingEnv"
 
 
+def test_v1_time_limit_is_the_envs_own():
+    # v0's registered TimeLimit (1500 steps) cut a 35 s episode at 50 Hz at 30 s; from
+    # v1 the episode ends at episode_s, in the single and the batched env alike
+    assert gym.spec("MorphingGullWing-v1").max_episode_steps is None
+    env = make(task="hold", episode_s=31.0, control_hz=50.0)
+    assert not any(isinstance(w, gym.wrappers.TimeLimit) for w in _wrappers(env))
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, env.action_space.dtype)
+    k, term, trunc = 0, False, False
+    while not (term or trunc) and k < 2000:
+        _, _, term, trunc, info = env.step(a)
+        k += 1
+    assert (k, trunc, term) == (1550, True, False) and info["t"] == pytest.approx(31.0)
+    venv = gym.make_vec("MorphingGullWing-v1", num_envs=2, vectorization_mode="vector_entry_point",
+                        episode_s=35.0)  # fmt: skip
+    assert venv.max_episode_steps == 1750
+    venv.close()
+    env.close()
+
+
+def _wrappers(env):
+    while isinstance(env, gym.Wrapper):
+        yield env
+        env = env.env
+
+
 def test_module_path_id_registers_without_import():
     code = (
         "import gymnasium as gym, sys\n"
