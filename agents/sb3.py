@@ -144,9 +144,10 @@ def make_vec_env(
         return out if action_scale is None else _scaled_vec(out, action_scale)
     fns = [make_env(env_kwargs, seed, i, monitor_dir, env_id, action_scale) for i in range(n_envs)]
     if vec == "subproc":
-        from morphgym.warmup import ensure_compiled
+        from morphgym.warmup import ensure_compiled, env_stages
 
-        ensure_compiled()  # compile once here, not once per worker
+        kw = env_kwargs or {}  # compile once here, not once per worker
+        ensure_compiled(need=env_stages(kw.get("aero", "table"), kw.get("integrator", "rk4")))
         return SubprocVecEnv(fns, start_method="forkserver")
     return DummyVecEnv(fns)
 

@@ -15,7 +15,10 @@ one-line notice naming it (:func:`damaged_cache_files`).
 
 The warm-up compiles by calling the kernels, on the bundled aircraft and on arrays of
 the env's shapes and dtypes (:func:`_env_parts`): it builds no env, so the env's module
-and this one do not import each other's.
+and this one do not import each other's. It runs in named stages, and compiles only the
+ones a caller needs (:data:`ENV_STAGES` for an env; the batched env and the exact
+aero paths add theirs): each stage has a stamp of its own, so a user who never makes a
+batched env never waits for its kernels. ``python -m morphgym.warmup`` runs them all.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-_done = False
+_done_needs: set[tuple] = set()  # the stage lists this process made sure of
 _running = False
 
 
@@ -198,12 +201,25 @@ def _drop_damaged(out) -> None:
     for q, _ in bad:
         with contextlib.suppress(OSError):
             q.unlink()
-    with contextlib.suppress(OSError):
-        stamp_path().unlink()
+    _drop_stamps()
 
 
 def stamp_path() -> Path:
+    """The code version's stamp: the cache holds kernels of this code (the stale cache
+    was dropped when it was written). Each stage done has its own beside it."""
     return _stamp_dir() / f"morphgym-warm-{code_key()}"
+
+
+def stage_stamp(name: str) -> Path:
+    base = stamp_path()
+    return base.with_name(f"{base.name}.{name.replace(' ', '_')}")
+
+
+def _drop_stamps() -> None:
+    base = stamp_path()
+    for p in [base, *base.parent.glob(f"{base.name}.*")]:
+        with contextlib.suppress(OSError):
+            p.unlink()
 
 
 @contextlib.contextmanager
@@ -385,79 +401,125 @@ def _stages():
             ("exact path", exact)]  # fmt: skip
 
 
+# what an env needs compiled before its first step (the batched env adds "batched env",
+# aero="exact" and integrator="rkm" add "exact path")
+ENV_STAGES = ("lattice", "trim", "environment")
+# seconds each stage took to compile on an idle 2-core machine (python -m morphgym.warmup
+# --force prints them; docs/performance.md); the notice sums the ones it runs
+STAGE_SECONDS = {"lattice": 25, "trim": 15, "environment": 95, "batched env": 45,
+                 "exact path": 30}  # fmt: skip
+
+
+def env_stages(aero: str = "table", integrator: str = "rk4", batched: bool = False) -> tuple:
+    """The stages an env of these settings needs compiled before its first step."""
+    extra = ("exact path",) if aero == "exact" or integrator == "rkm" else ()
+    return ENV_STAGES + extra + (("batched env",) if batched else ())
+
+
 _RUNNING_ENV = "_MORPHGYM_WARMUP_PID"
 
 
-def ensure_compiled(quiet: bool = False, stages=None, stream=None) -> bool:
-    """Make sure the kernels are compiled and cached; True if this call compiled them.
+def ensure_compiled(quiet: bool = False, stages=None, stream=None, need=None) -> bool:
+    """Make sure the kernels are compiled and cached; True if this call compiled any.
 
-    Cheap once warm (a stamp lookup). ``stages``: [(name, callable)] to run instead
+    Cheap once warm (a stamp lookup per stage). ``need``: the names of the stages to
+    make sure of (default: all of them); ``stages``: [(name, callable)] to run instead
     of the default workload (tests use it).
     """
-    global _done, _running
+    global _running
     # os.environ, not only the module flag: run as ``python -m morphgym.warmup`` this
     # file is also loaded as "__main__", whose flags the env's import does not see, and
     # a second flock on the lock file from the same process would wait forever
-    if _done or _running or os.environ.get(_RUNNING_ENV) == str(os.getpid()):
+    if _running or os.environ.get(_RUNNING_ENV) == str(os.getpid()):
         return False
-    stamp = stamp_path()
+    real = stages is None
+    all_stages = _stages() if real else list(stages)
+    names = [nm for nm, _ in all_stages] if need is None else list(need)
+    unknown = [nm for nm in names if nm not in dict(all_stages)]
+    if unknown:
+        raise ValueError(f"need={need!r}: unknown stage {unknown[0]!r}; allowed: "
+                         f"{', '.join(nm for nm, _ in all_stages)}")  # fmt: skip
+    key = tuple(names)
+    if key in _done_needs:
+        return False
+
+    def todo():
+        if not stamp_path().exists():
+            return [st for st in all_stages if st[0] in names]
+        return [st for st in all_stages if st[0] in names and not stage_stamp(st[0]).exists()]
+
     out = sys.stderr if stream is None else stream
-    lock = stamp.parent / "morphgym-warm.lock"
-    if stamp.exists():
+    lock = stamp_path().parent / "morphgym-warm.lock"
+    if not todo():
         if not damaged_cache_files():
-            _done = True
+            _done_needs.add(key)
             return False
         with _file_lock(lock):  # one process reports and drops them; the others wait
             _drop_damaged(out)
     t0 = time.perf_counter()
     with _file_lock(lock):
-        if stamp.exists():  # another process compiled while this one waited
-            _done = True
+        run = todo()  # another process may have compiled some while this one waited
+        if not run:
+            _done_needs.add(key)
             return False
-        if stages is None:  # the real workload: recompile all of it against this code
-            clear_stale_cache()
-        stages = _stages() if stages is None else stages
+        stamp = stamp_path()
+        if not stamp.exists():
+            if real:  # a new code version: recompile all of it against this code
+                clear_stale_cache()
+            _drop_stamps()
+            _write_stamp(stamp)
         if not quiet:
+            est = sum(STAGE_SECONDS.get(nm, 0) for nm, _ in run)
+            about = f"about {est} s" if est else "a while"
             out.write(
-                "morphgym: compiling numba kernels, first run only (measured 3-5 min on "
-                "a 2-core machine; "
-                "`python -m morphgym.warmup` does it ahead):"
+                f"morphgym: compiling numba kernels, first run only ({about} on an idle "
+                "2-core machine; `python -m morphgym.warmup` does it ahead):"
             )
             out.flush()
         _running = True
         os.environ[_RUNNING_ENV] = str(os.getpid())
         try:
-            for i, (name, fn) in enumerate(stages):
+            for i, (name, fn) in enumerate(run):
                 if not quiet:
-                    out.write(f" [{i + 1}/{len(stages)}] {name}")
+                    out.write(f" [{i + 1}/{len(run)}] {name}")
                     out.flush()
                 fn()
+                _write_stamp(stage_stamp(name))
         finally:
             _running = False
             os.environ.pop(_RUNNING_ENV, None)
-        stamp.parent.mkdir(parents=True, exist_ok=True)
-        tmp = stamp.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(f"{time.time()}\n")
-        tmp.replace(stamp)
         if not quiet:
             out.write(f" ... done in {time.perf_counter() - t0:.0f} s\n")
             out.flush()
-    _done = True
+    _done_needs.add(key)
     return True
+
+
+def _write_stamp(path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    tmp.write_text(f"{time.time()}\n")
+    tmp.replace(path)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--force", action="store_true", help="run the workload even if warm")
+    ap.add_argument("--times", action="store_true",
+                    help="with --force: time each stage and print its seconds")  # fmt: skip
     args = ap.parse_args(argv)
     if args.force:
-        stamp = stamp_path()
-        if stamp.exists():
-            stamp.unlink()
+        _drop_stamps()
     t0 = time.perf_counter()
+    if args.times:
+        for name, _ in _stages():
+            t1 = time.perf_counter()
+            ensure_compiled(quiet=True, need=(name,))
+            print(f"morphgym: stage {name!r}: {time.perf_counter() - t1:.1f} s")
     did = ensure_compiled()
     dt = time.perf_counter() - t0
-    print(f"morphgym: kernels {'compiled' if did else 'already compiled'} ({dt:.1f} s)")
+    print(f"morphgym: kernels {'compiled' if did or args.times else 'already compiled'} "
+          f"({dt:.1f} s)")  # fmt: skip
     return 0
 
 

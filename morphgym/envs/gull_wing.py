@@ -181,9 +181,10 @@ class MorphingGullWingEnv(gym.Env):
         for name in ENV_ATTRIBUTES:  # env.dt is env.config.dt, and so on
             setattr(self, name, getattr(cfg, name))
 
-        from morphgym.warmup import ensure_compiled
+        from morphgym.warmup import ensure_compiled, env_stages
 
-        ensure_compiled()  # one-line notice while the kernels compile (first run only)
+        # a one-line notice while this configuration's kernels compile (first run only)
+        ensure_compiled(need=env_stages(aero, integrator))
 
         self.ac, self._ac_key = load_env_aircraft(aircraft, mesh, self.actuator_rate_limit)
         self.mesh = mesh

@@ -97,6 +97,9 @@ class MorphingGullWingVectorEnv(VectorEnv):
                 "allowed: None"
             )
         env_kwargs.pop("render_mode", None)
+        from morphgym.warmup import ensure_compiled, env_stages
+
+        ensure_compiled(need=env_stages(batched=True))  # one notice, the batched kernels too
         self._envs = [MorphingGullWingEnv(**env_kwargs) for _ in range(self.num_envs)]
         self._stale = False
         e0 = self._envs[0]

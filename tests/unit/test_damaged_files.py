@@ -246,7 +246,7 @@ def test_a_damaged_numba_cache_file_is_recompiled_once(tmp_path, monkeypatch, ca
     from morphgym import warmup
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(warmup, "_done", False)
+    monkeypatch.setattr(warmup, "_done_needs", set())
     src = Path(warmup.__file__).resolve().parent / "aero" / "table.py"
     d = tmp_path / _CacheLocator.get_suitable_cache_subpath(str(src))
     d.mkdir(parents=True)
@@ -255,21 +255,46 @@ def test_a_damaged_numba_cache_file_is_recompiled_once(tmp_path, monkeypatch, ca
     runs = []
     stages = [("toy", lambda: runs.append(1))]
     assert warmup.ensure_compiled(quiet=True, stages=stages) is True
-    monkeypatch.setattr(warmup, "_done", False)
+    monkeypatch.setattr(warmup, "_done_needs", set())
     assert warmup.ensure_compiled(quiet=True, stages=stages) is False  # warm: nothing to do
     bad = d / "table.table_basis_into-2.py311.nbc"
     bad.write_bytes(pickle.dumps(list(range(100)))[:50])
     out = io.StringIO()
-    monkeypatch.setattr(warmup, "_done", False)
+    monkeypatch.setattr(warmup, "_done_needs", set())
     assert warmup.ensure_compiled(quiet=True, stages=stages, stream=out) is True
     line = out.getvalue().strip()
     assert line == f"morphgym: numba's cache file {bad} is truncated; recompiling the kernels"
     assert runs == [1, 1] and not bad.exists() and good.exists()
     randomize(good)
     out = io.StringIO()
-    monkeypatch.setattr(warmup, "_done", False)
+    monkeypatch.setattr(warmup, "_done_needs", set())
     assert warmup.ensure_compiled(quiet=True, stages=stages, stream=out) is True
     assert "is not a pickle (damaged)" in out.getvalue()
+
+
+def test_only_the_stages_asked_for_compile(tmp_path, monkeypatch):
+    """A caller compiles the stages it needs, once each: an env never waits for the
+    batched env's kernels, and a batched env later compiles only its own."""
+    from morphgym import warmup
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(warmup, "_done_needs", set())
+    ran = []
+    stages = [(nm, lambda nm=nm: ran.append(nm)) for nm in ("lattice", "env", "batched env")]
+    out = io.StringIO()
+    assert warmup.ensure_compiled(stages=stages, need=("lattice", "env"), stream=out)
+    assert ran == ["lattice", "env"] and "[2/2] env" in out.getvalue()
+    assert not warmup.ensure_compiled(stages=stages, need=("lattice", "env"))
+    monkeypatch.setattr(warmup, "_done_needs", set())  # a new process
+    assert not warmup.ensure_compiled(stages=stages, need=("env",), quiet=True)
+    assert warmup.ensure_compiled(stages=stages, quiet=True)  # all of them
+    assert ran == ["lattice", "env", "batched env"]
+    assert warmup.stage_stamp("batched env").exists()
+    with pytest.raises(ValueError, match="need=.*unknown stage 'lattic'"):
+        warmup.ensure_compiled(stages=stages, need=("lattic",))
+    assert warmup.env_stages() == warmup.ENV_STAGES
+    assert warmup.env_stages("exact", batched=True) == (*warmup.ENV_STAGES, "exact path",
+                                                         "batched env")  # fmt: skip
 
 
 def test_the_real_numba_cache_reads_as_whole():
