@@ -136,6 +136,12 @@ def train_sb3(args) -> str:
         if args.timesteps is None:
             args.timesteps = old.get("timesteps")
     hp, norm, env_kwargs = resolve(args)
+    if args.bc and not args.resume and env_kwargs.get("action_mode", "absolute") != "absolute":
+        raise SystemExit(
+            f"--bc {args.bc}: needs action_mode='absolute' (the controllers' actions are "
+            f"absolute commands; the env kwargs have action_mode="
+            f"{env_kwargs['action_mode']!r}): pass --env-kwargs action_mode=absolute"
+        )
     run = run_dir_for(args, env_kwargs)
     os.makedirs(run, exist_ok=True)
     cls = {"ppo": PPO, "sac": SAC}[args.algo]

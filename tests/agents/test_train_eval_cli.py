@@ -124,6 +124,15 @@ def test_ppo_batched_vec_env_with_evaluation_and_bc(runner, tmp_path):
     assert bc["bc_loss_last"] < 0.2 * bc["bc_loss_first"], bc
 
 
+def test_bc_on_rate_actions_is_a_one_line_error(runner, tmp_path):
+    # the v1 recipe acts on command rates; the controllers' actions are absolute commands
+    p = runner(["train.py", "--env", "MorphingGullWing-v1", "--bc", "pid", "--log-dir",
+                str(tmp_path), "--timesteps", "64", "--no-progress"])  # fmt: skip
+    assert p.returncode != 0
+    assert "--bc pid: needs action_mode='absolute'" in p.stderr
+    assert "Traceback" not in p.stderr and not list(tmp_path.iterdir())
+
+
 def test_sac_smoke(runner, tmp_path):
     p = _train(runner, tmp_path, "sac", 200, ["--hyperparams", "learning_starts=50"])
     assert p.returncode == 0, p.stderr[-3000:]
