@@ -35,6 +35,7 @@ from agents.evaluation import (  # noqa: F401  (re-exported: eval.fmt_row etc.)
     print_table,
     run_episodes,
 )
+from agents.controllers import CONTROLLERS
 from agents.metrics import SEED_SETS
 
 
@@ -57,7 +58,7 @@ def build_parser():
         action="append",
         default=[],
         metavar="NAME",
-        help="trim_hold, paper_asymmetric, paper_antisymmetric, pid or shaped; repeatable",
+        help=f"a classical controller: {', '.join(CONTROLLERS)}; repeatable",
     )
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes per agent (default: the seed set's, else 10)")  # fmt: skip
@@ -119,10 +120,10 @@ def main(argv=None) -> int:
                        a.plot_episodes, a.env)  # fmt: skip
     except ValueError as e:
         p.error(str(e))
+    crit = "; ".join(sorted({r["criterion"] for r in res.values()}))
     print(f"{a.episodes} episodes per agent, seeds {a.seed}..{a.seed + a.episodes - 1}; "
           f"env {', '.join(sorted({r['env_id'] for r in res.values()}))}; strict success "
-          "over the last success_hold_s: heading and altitude held, roll peak to peak "
-          "<= 5 deg, no hard-stop contact, command rate RMS <= 20 deg/s")  # fmt: skip
+          f"{crit}")  # fmt: skip
     rows = [fmt_row(n, r) for n, r in res.items()]
     if a.group:
         members = [n for n, r in res.items() if r.get("kind") == "model"]

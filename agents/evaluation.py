@@ -192,7 +192,7 @@ def evaluate(specs, episodes, seed, env_kwargs, diagnostics=True, plots=None, re
     import gymnasium as gym
 
     import morphgym  # noqa: F401
-    from agents.metrics import aggregate
+    from agents.metrics import aggregate, protocol_criterion
 
     results = {}
     for spec in specs:
@@ -225,6 +225,7 @@ def evaluate(specs, episodes, seed, env_kwargs, diagnostics=True, plots=None, re
                 "seed": seed,
                 "wall_s": round(wall, 1),
                 "env_differences": diffs,
+                "criterion": protocol_criterion(env).describe(),
                 "kind": spec.partition(":")[0],
                 "episodes": eps,
             }

@@ -59,6 +59,19 @@ class SuccessCriterion:
     cmd_rate: float | None = math.radians(20.0)  # rad/s
     no_stop_contact: bool = True
 
+    def describe(self) -> str:
+        """The criterion in words, e.g. for a results table's header."""
+        parts = [f"heading within {math.degrees(self.heading_tol):g} deg and altitude "
+                 f"within {self.altitude_tol:g} m"]  # fmt: skip
+        for name, v in (("roll", self.roll_p2p), ("pitch", self.pitch_p2p)):
+            if v is not None:
+                parts.append(f"{name} peak to peak <= {math.degrees(v):g} deg")
+        if self.no_stop_contact:
+            parts.append("no hard-stop contact")
+        if self.cmd_rate is not None:
+            parts.append(f"command rate RMS <= {math.degrees(self.cmd_rate):g} deg/s")
+        return f"over the last {self.hold_s:g} s: " + ", ".join(parts)
+
     @property
     def strict(self) -> bool:
         return (self.roll_p2p is not None or self.pitch_p2p is not None

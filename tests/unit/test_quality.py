@@ -365,3 +365,14 @@ def test_wilson_against_a_hand_computation():
     assert all(math.isnan(x) for x in wilson(0, 0))
     lo, hi = wilson(7, 9)
     assert 0.0 <= lo < 7 / 9 < hi <= 1.0
+
+
+def test_criterion_describes_every_check_it_makes():
+    from morphgym.envs.quality import SuccessCriterion
+
+    text = SuccessCriterion().describe()
+    assert text == ("over the last 5 s: heading within 5 deg and altitude within 30 m, roll "
+                    "peak to peak <= 5 deg, pitch peak to peak <= 2 deg, no hard-stop contact, "
+                    "command rate RMS <= 20 deg/s")  # fmt: skip
+    v0 = SuccessCriterion(roll_p2p=None, pitch_p2p=None, cmd_rate=None, no_stop_contact=False)
+    assert v0.describe() == "over the last 5 s: heading within 5 deg and altitude within 30 m"
