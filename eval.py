@@ -22,6 +22,7 @@ import json
 import os
 import sys
 
+from agents.controllers import CONTROLLERS
 from agents.evaluation import (  # noqa: F401  (re-exported: eval.fmt_row etc.)
     COLUMNS,
     DEFAULT_ENV,
@@ -35,7 +36,6 @@ from agents.evaluation import (  # noqa: F401  (re-exported: eval.fmt_row etc.)
     print_table,
     run_episodes,
 )
-from agents.controllers import CONTROLLERS
 from agents.metrics import SEED_SETS
 
 
