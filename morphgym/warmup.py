@@ -248,7 +248,7 @@ def _env_parts(actuation: str = "independent", trim_gull_deg=None):
     import morphgym
     from morphgym.dynamics.control_step import pack_step_model
     from morphgym.envs import _kernels as K
-    from morphgym.envs.actions import ACTION_NAMES, MORPH, command_matrix
+    from morphgym.envs.actions import ACTION_NAMES, MORPH, THROTTLE_SCALE, command_matrix
     from morphgym.envs.episode import EpisodeRecord
     from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile
     from morphgym.envs.vehicle import env_trim, morph_levers
@@ -267,18 +267,24 @@ def _env_parts(actuation: str = "independent", trim_gull_deg=None):
     par[K.P_VREF], par[K.P_HREF], par[K.P_TMAX] = 90.0, -y[2], ac.propulsion.thrust_max
     par[K.P_ALTBAND] = par[K.P_VBAND] = par[K.P_MAXROLL] = par[K.P_MAXPITCH] = 100.0
     par[K.P_MAXRATIO] = np.inf
-    return {
+    p = {
         "sim": sim, "stepper": stepper, "packed": pack_step_model(stepper), "n": n, "na": na,
         "y": y, "q_trim": tr.state.q_cmd.copy(), "thr_trim": float(tr.state.throttle),
         "B": command_matrix(actuation, [ac.morph_names.index(m) for m in MORPH], n),
         "q_lo": q_lo, "q_hi": q_hi, "q_mid": 0.5 * (q_lo + q_hi), "q_half": 0.5 * (q_hi - q_lo),
-        "lever": morph_levers(ac, key, mesh), "tmax": float(ac.propulsion.thrust_max),
+        "lever": morph_levers(ac, key, mesh),
         "prev": np.zeros(na), "a": buf[:na], "cmd": buf[na:], "par": par,
         "prf": HeadingProfile(0.0, 0.5, 0.1, 0.05, 1.0).params, "wind": np.zeros(3),
         "obs": np.zeros(K.N_FLIGHT + 2 * n + 1 + na, np.float32), "aux": np.zeros(len(K.AUX)),
         "terms": np.zeros(len(REWARD_TERMS)), "diag": np.zeros((10, 3)),
         "rec": EpisodeRecord(4, y.shape[0], n).arrays,
     }  # fmt: skip
+    # the compiled step's records, as the env makes them at its reset
+    p["arrays"] = K.StepArrays(y, p["prev"], par, p["obs"], p["aux"], p["terms"], p["diag"],
+                               p["rec"])  # fmt: skip
+    p["cmap"] = K.CommandMap(p["q_trim"], p["B"], q_lo, q_hi, p["thr_trim"], THROTTLE_SCALE)
+    p["task"] = K.TaskArrays(p["prf"], 0.0, p["wind"], p["q_mid"], p["q_half"], p["lever"])
+    return p
 
 
 def _stages():
@@ -308,27 +314,20 @@ def _stages():
 
         for actuation, gull in (("independent", None), ("antisymmetric", 0.0)):
             p = _env_parts(actuation, gull)
-            n, y, stp = p["n"], p["y"], p["stepper"]
-            K.observe_into(y, n, 90.0, -y[2], 0.0, 0.0, p["wind"], p["q_mid"], p["q_half"],
-                           p["lever"], p["tmax"], p["prev"], p["obs"], p["aux"])  # fmt: skip
+            n, y, stp, par, task = p["n"], p["y"], p["stepper"], p["par"], p["task"]
+            K.observe_into(y, n, par, 0.0, 0.0, task, p["prev"], p["obs"], p["aux"])
             a_in = np.full(p["na"], 0.1)
             for diag_on in (False, True):
                 da_sq = K.command_into(a_in, p["q_trim"], p["B"], p["q_lo"], p["q_hi"],
                                        p["thr_trim"], THROTTLE_SCALE, p["prev"], p["a"],
                                        p["cmd"])  # fmt: skip
                 stp.step_diag(y, p["cmd"][:n], p["cmd"][n], 1, p["diag"], diag_on)
-                p["par"][K.P_DASQ] = da_sq
-                K.post_step_into(y, n, p["par"], p["wind"], p["q_mid"], p["q_half"],
-                                 p["lever"], p["a"], p["obs"], p["aux"], p["terms"])  # fmt: skip
-            F, Ix, U8, T32, meta, S = p["packed"]
+                par[K.P_DASQ] = da_sq
+                K.post_step_into(y, n, par, task, p["a"], p["obs"], p["aux"], p["terms"])
             for k in (1, 2):
-                K.fused_step_packed(
-                    a_in, p["q_trim"], p["B"], p["q_lo"], p["q_hi"], p["thr_trim"],
-                    THROTTLE_SCALE, p["prev"], p["a"], p["cmd"], y, 0.02 * (k - 1), 0.0,
-                    p["prf"], 0.02, stp.h, 1, F, Ix, U8, T32, meta, S, k == 2, p["diag"],
-                    p["par"], p["wind"], p["q_mid"], p["q_half"], p["lever"], p["obs"],
-                    p["aux"], p["terms"], p["rec"], k,
-                )  # fmt: skip
+                K.fused_step_packed(a_in, p["a"], p["cmd"], 0.02 * (k - 1), k, p["arrays"],
+                                    p["cmap"], task, K.StepSettings(0.02, stp.h, 1, k == 2),
+                                    p["packed"])  # fmt: skip
 
     def batched():
         # the batched env's numba-parallel step is a kernel of its own (~40 s to compile),
@@ -339,6 +338,7 @@ def _stages():
         from morphgym.dynamics.control_step import BatchTableStepper
         from morphgym.envs import _kernels as K
         from morphgym.envs.actions import THROTTLE_SCALE
+        from morphgym.envs.episode import INFO_FROM_AUX, STEP_INFO_FLOATS
 
         p = _env_parts()
         N, n, na, ny, cap = 2, p["n"], p["na"], p["y"].shape[0], 4
@@ -356,25 +356,24 @@ def _stages():
         AUX, TERMS = rows(len(K.AUX)), rows(p["terms"].shape[0])
         RY, RQC, RTHR, RW, RT = rows(cap, ny), rows(cap, n), rows(cap), rows(cap, 3), rows(cap)
         KK, OI, OF = rows(dtype=np.int64), rows(4, dtype=np.int64), rows(4)
-        run = np.ones(N, dtype=bool)
-        K.fused_steps_batch(
-            run, np.full((N, na), 0.1), QT, p["B"], p["q_lo"], p["q_hi"], THT, THROTTLE_SCALE,
-            PREV, AC, CMD, Y, T, T0, PRF, 0.02, one.h, 1, one.fp.model, one.src, s.B, True,
-            D, PAR, p["wind"], p["q_mid"], p["q_half"], p["lever"], OBS, AUX, TERMS, RY, RQC,
-            RTHR, RW, RT, KK + 1, OI, OF,
-        )  # fmt: skip
-        flags = [np.zeros(N, dtype=bool) for _ in range(3)]
         PEAK, INTOL, elapsed = rows(), rows(dtype=np.int64), rows(dtype=np.int64)
-        K.batch_books(run, OI, OF, AUX, KK, T, PEAK, INTOL, elapsed, 1500, 1500, rows(),
-                      *flags, rows(), rows(), rows(dtype=np.int64))  # fmt: skip
-        from morphgym.envs.episode import INFO_FROM_AUX, STEP_INFO_FLOATS
-
+        # the records as the batched env makes them of its rows
+        arrays = K.StepArrays(Y, PREV, PAR, OBS, AUX, TERMS, D, (RY, RQC, RTHR, RW, RT))
+        cmap = K.CommandMap(QT, p["B"], p["q_lo"], p["q_hi"], THT, THROTTLE_SCALE)
+        task = K.TaskArrays(PRF, T0, p["wind"], p["q_mid"], p["q_half"], p["lever"])
+        brows = K.BatchRows(T, KK, PEAK, INTOL, elapsed, rows(), rows(), rows(dtype=np.int64),
+                            AC, CMD, OI, OF)  # fmt: skip
+        run = np.ones(N, dtype=bool)
+        K.fused_steps_batch(run, np.full((N, na), 0.1), arrays, cmap, task,
+                            K.StepSettings(0.02, one.h, 1, True), brows, one.fp.model, one.src,
+                            s.B)  # fmt: skip
+        flags = [np.zeros(N, dtype=bool) for _ in range(3)]
+        K.batch_books(run, AUX, brows, 1500, 1500, rows(), *flags)
         aux_rows = np.array([STEP_INFO_FLOATS.index(k) for k in INFO_FROM_AUX])
         aux_cols = np.array([K.AUX.index(k) for k in INFO_FROM_AUX])
         S = np.empty((len(STEP_INFO_FLOATS) + TERMS.shape[1], N))
-        K.vector_info_rows(run, T, T0, OF, PAR, AUX, TERMS, PEAK, CMD, p["wind"], D,
-                           aux_rows, aux_cols, True, S, np.empty_like(CMD), np.empty((N, 3)),
-                           np.empty((10, N, 3)))  # fmt: skip
+        K.vector_info_rows(run, arrays, task, brows, True, aux_rows, aux_cols, S,
+                           np.empty_like(CMD), np.empty((N, 3)), np.empty((10, N, 3)))  # fmt: skip
 
     def exact():
         # RK-Merson, and the env's aero="exact" path (lattice bases at knots along the

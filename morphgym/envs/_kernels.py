@@ -9,6 +9,7 @@ quantities the reward and the termination checks need.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import get_thread_id, njit, prange
@@ -49,11 +50,93 @@ AUX = ("airspeed", "alpha", "beta", "roll", "pitch", "heading", "heading_error",
        "altitude_error", "climb_rate", "morph_velocity_ratio", "p_sq_mean",
        "heading_error_target", "in_tolerance")  # fmt: skip
 
+# par: the scalar inputs of observe_into and post_step_into, by index
+P_VREF, P_HREF, P_PSIREF, P_RREF, P_TMAX, P_TARGET = 0, 1, 2, 3, 4, 5
+P_ALTBAND, P_VBAND, P_MAXROLL, P_MAXPITCH, P_MAXRATIO = 6, 7, 8, 9, 10
+P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, 10 of them
+N_PAR = P_W + 10
+
+
+# The kernels' arguments as named records (NamedTuples of arrays and scalars: numba
+# compiles and caches a kernel taking them like one taking the arrays). The env builds
+# them once per reset, the batched env once (over its (N, ...) rows, the per-row
+# fields then carrying a leading axis of N); a parallel loop builds each row's own.
+class StepArrays(NamedTuple):
+    """The arrays of one env that its compiled step reads and writes in place; the
+    batched env makes them views of its rows (``MorphingGullWingEnv.bind_step_arrays``)
+    and steps the (N, ...) rows themselves as one StepArrays."""
+
+    y: np.ndarray  # (14 + 2n,) the state vector (layout of morphgym.dynamics.eom.Layout)
+    prev_action: np.ndarray  # (n_actions,) the last applied (clipped) action
+    par: np.ndarray  # (N_PAR,) the episode's parameters of the compiled step (P_*)
+    obs: np.ndarray  # (n_obs,) float32, the observation before noise
+    aux: np.ndarray  # (len(AUX),) the step's flight quantities
+    terms: np.ndarray  # (len(REWARD_TERMS),) the reward terms
+    diag: np.ndarray  # (10, 3) the diagnostics (rows of episode.DIAG_KEYS)
+    record: tuple  # EpisodeRecord.arrays: (y, q_cmd, throttle, wind_e, t) by row
+
+
+class CommandMap(NamedTuple):
+    """The action -> command map of :func:`command_into`: morph commands
+    ``clip(q_trim + B a[:-1], lower, upper)`` (rad), throttle
+    ``clip(thr_trim + thr_scale a[-1], 0, 1)``."""
+
+    q_trim: np.ndarray  # (n,) rad, the episode's trim commands
+    B: np.ndarray  # (n, n_actions - 1) rad per unit action
+    lower: np.ndarray  # (n,) rad, the servos' travel limits
+    upper: np.ndarray
+    thr_trim: float  # the episode's trim throttle
+    thr_scale: float  # throttle per unit action
+
+
+class TaskArrays(NamedTuple):
+    """What the step's reference, observation and record read besides
+    :class:`StepArrays`: the episode's heading profile and start, the wind and the
+    observation's morph scaling."""
+
+    profile: np.ndarray  # (8,) HeadingProfile.params (see profile_at)
+    t0: float  # s, absolute time of the reset
+    wind_e: np.ndarray  # (3,) m/s NED, the wind held over the step
+    q_mid: np.ndarray  # (n,) rad, mid-point of the morph stops
+    q_half: np.ndarray  # (n,) rad, their half-range
+    lever: np.ndarray  # (n,) m per rad, the morph velocity's lever arms
+
+
+class StepSettings(NamedTuple):
+    """The control step's timing and diagnostics switch, the same for every step."""
+
+    dt: float  # s, the control step
+    h: float  # s, the RK4 substep
+    n_sub: int  # substeps per control step
+    diagnostics: bool  # fill StepArrays.diag (step_diagnostics)
+
+
+class BatchRows(NamedTuple):
+    """The batched env's per-row arrays beside its StepArrays rows: the counters, their
+    values before the step, the step's clipped actions and commands and its returns."""
+
+    t: np.ndarray  # (N,) s, absolute time of each row's state
+    k: np.ndarray  # (N,) int64, control steps since the row's reset
+    peak: np.ndarray  # (N,) the episode's largest morph velocity ratio
+    in_tol: np.ndarray  # (N,) int64, consecutive steps within the success tolerances
+    elapsed: np.ndarray  # (N,) int64, the time limit's step count
+    t_before: np.ndarray  # (N,) t, peak and in_tol before the step (batch_books)
+    peak_before: np.ndarray
+    in_tol_before: np.ndarray
+    a_c: np.ndarray  # (N, n_actions) the clipped actions
+    cmd: np.ndarray  # (N, n + 1) the commands: morph (rad)..., throttle
+    oi: np.ndarray  # (N, 4) int64: BAD_ACTION or OK, physics status, steps, termination
+    of: np.ndarray  # (N, 4): reward, t (s), psi_ref (rad), r_ref (rad/s)
+
 
 @njit(cache=True)
-def observe_into(y, n, V_ref, h_ref, psi_ref, r_ref, wind_e, q_mid, q_half, lever, tmax,
-                 prev_a, obs, aux):  # fmt: skip
-    """Fill obs (15 + 2n + 1 + n_act,) float32 and aux (11,) float64 from state y."""
+def observe_into(y, n, par, psi_ref, r_ref, task, prev_a, obs, aux):
+    """Fill obs (15 + 2n + 1 + n_act,) float32 and aux (11,) float64 from state y, at
+    the reference heading psi_ref (rad) and rate r_ref (rad/s); par: the episode's
+    parameters (its reference airspeed and altitude, the full thrust), task: a
+    :class:`TaskArrays` (the wind and the morph scaling)."""
+    V_ref, h_ref, tmax = par[P_VREF], par[P_HREF], par[P_TMAX]
+    wind_e, q_mid, q_half, lever = task.wind_e, task.q_mid, task.q_half, task.lever
     c00, c01, c02, c10, c11, c12, c20, c21, c22 = dcm_entries(y[3], y[4], y[5], y[6])
     u, v, ww = y[7], y[8], y[9]
     # air-relative velocity in body axes: V_b - C_eb^T wind_e
@@ -141,11 +224,6 @@ def command_into(a, q_trim, B, lo, hi, thr_trim, thr_scale, prev, a_out, cmd):
     return d2 / m
 
 
-# par: the scalar inputs of post_step_into, by index
-P_VREF, P_HREF, P_PSIREF, P_RREF, P_TMAX, P_TARGET = 0, 1, 2, 3, 4, 5
-P_ALTBAND, P_VBAND, P_MAXROLL, P_MAXPITCH, P_MAXRATIO = 6, 7, 8, 9, 10
-P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, 10 of them
-N_PAR = P_W + 10
 # reward error scales: one definition, in morphgym.envs.tasks
 R_HEADING = _tasks.HEADING_SCALE
 R_ALT = _tasks.ALTITUDE_SCALE
@@ -163,14 +241,13 @@ def _sat(e, s):
 
 
 @njit(cache=True)
-def post_step_into(y, n, par, wind_e, q_mid, q_half, lever, prev_a, obs, aux, terms):
+def post_step_into(y, n, par, task, prev_a, obs, aux, terms):
     """After a control step: observation, aux (AUX + heading error to the target and
     the in-tolerance flag), the reward terms (REWARD_TERMS order) and the termination
     status (:class:`~morphgym.dynamics.status.Status`, OK for none): par[P_SIMSTOP] the
     physics' status of the step, which ends the episode when not OK, else the task's
-    checks."""
-    observe_into(y, n, par[P_VREF], par[P_HREF], par[P_PSIREF], par[P_RREF], wind_e, q_mid,
-                 q_half, lever, par[P_TMAX], prev_a, obs, aux)  # fmt: skip
+    checks. task: a :class:`TaskArrays`."""
+    observe_into(y, n, par, par[P_PSIREF], par[P_RREF], task, prev_a, obs, aux)
     V, beta, roll, pitch, yaw, e, dh, ratio = aux[0], aux[2], aux[3], aux[4], aux[5], aux[6], \
         aux[7], aux[9]  # fmt: skip
     code = OK
@@ -229,37 +306,15 @@ def profile_at(prf, t):
 
 
 @njit(cache=True)
-def _post_row(
-    y,
-    code,
-    done,
-    da_sq,
-    t_prev,
-    t0,
-    prf,
-    dt,
-    h,
-    n_sub,
-    cmd,
-    a_c,
-    par,
-    wind_e,
-    q_mid,
-    q_half,
-    lever,
-    obs,
-    aux,
-    terms,
-    rec_y,
-    rec_qc,
-    rec_thr,
-    rec_w,
-    rec_t,
-    k,
-):
-    """After a row's physics: time, history row k, reference at the step's own time,
-    :func:`post_step_into` and the reward (the terms summed in REWARD_TERMS order)."""
-    n = q_mid.shape[0]
+def _post_row(code, done, da_sq, t_prev, k, cmd, a_c, arrays, task, settings):
+    """After a row's physics (status code, substeps done) from t_prev (s): time, history
+    row k of arrays.record, reference at the step's own time, :func:`post_step_into`
+    and the reward (the terms summed in REWARD_TERMS order)."""
+    n = task.q_mid.shape[0]
+    y, par, terms = arrays.y, arrays.par, arrays.terms
+    rec_y, rec_qc, rec_thr, rec_w, rec_t = arrays.record
+    wind_e = task.wind_e
+    dt, h, n_sub = settings.dt, settings.h, settings.n_sub
     t = t_prev + dt if done == n_sub else t_prev + done * h
     for i in range(y.shape[0]):
         rec_y[k, i] = y[i]
@@ -269,12 +324,12 @@ def _post_row(
     for i in range(3):
         rec_w[k, i] = wind_e[i]
     rec_t[k] = t
-    psi_ref, r_ref = profile_at(prf, t - t0)
+    psi_ref, r_ref = profile_at(task.profile, t - task.t0)
     par[P_PSIREF] = psi_ref
     par[P_RREF] = r_ref
     par[P_DASQ] = da_sq
     par[P_SIMSTOP] = float(code)
-    pcode = post_step_into(y, n, par, wind_e, q_mid, q_half, lever, a_c, obs, aux, terms)
+    pcode = post_step_into(y, n, par, task, a_c, arrays.obs, arrays.aux, terms)
     r = 0.0
     for i in range(terms.shape[0]):
         r += terms[i]
@@ -282,104 +337,122 @@ def _post_row(
 
 
 @njit(cache=True)
-def fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y, t_prev,
-               t0, prf, dt, h, n_sub, model, src, scr, diag_on, diag, par, wind_e, q_mid,
-               q_half, lever, obs, aux, terms, rec, k):  # fmt: skip
+def fused_step(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings, model, src, scr):
     """The env's whole control step in one compiled call (constant wind):
-    :func:`command_into`, the physics of
-    :func:`morphgym.dynamics.control_step.control_step_diag` on y in place (model, src,
-    scr: its records), the history row k, the reference heading at the step's end
-    (prf: the profile's params, t0 the episode's start) and :func:`post_step_into`, with
-    the arithmetic of the separate calls.
+    :func:`command_into` of action by cmap (a :class:`CommandMap`) into a_c and cmd,
+    the physics of :func:`morphgym.dynamics.control_step.control_step_diag` on arrays.y
+    in place from t_prev (s) (model, src, scr: its records; settings: a
+    :class:`StepSettings`), the history row k, the reference heading at the step's end
+    (task: a :class:`TaskArrays`) and :func:`post_step_into` into arrays (a
+    :class:`StepArrays`), with the arithmetic of the separate calls; then
+    arrays.prev_action becomes a_c.
 
-    rec = (Y, QC, THR, W, T), the episode record, with row k inside it. Returns
-    (physics status, steps done, termination status, reward, t, psi_ref, r_ref), the
-    physics status BAD_ACTION for a non-finite action (nothing else done).
+    Returns (physics status, steps done, termination status, reward, t, psi_ref, r_ref),
+    the physics status BAD_ACTION for a non-finite action (nothing else done).
     """
-    n = q_trim.shape[0]
-    da_sq = command_into(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd)
+    n = cmap.q_trim.shape[0]
+    prev_a = arrays.prev_action
+    da_sq = command_into(action, cmap.q_trim, cmap.B, cmap.lower, cmap.upper, cmap.thr_trim,
+                         cmap.thr_scale, prev_a, a_c, cmd)  # fmt: skip
     if da_sq < 0.0:
         return BAD_ACTION, 0, 0, 0.0, t_prev, 0.0, 0.0
-    code, done = control_step_diag(y, cmd[:n], cmd[n], h, n_sub, model, src, scr, diag_on,
-                                   diag)  # fmt: skip
-    Y, QC, THR, W, T = rec
-    pcode, r, t, psi_ref, r_ref = _post_row(
-        y, code, done, da_sq, t_prev, t0, prf, dt, h, n_sub, cmd, a_c, par, wind_e, q_mid,
-        q_half, lever, obs, aux, terms, Y, QC, THR, W, T, k,
-    )  # fmt: skip
+    code, done = control_step_diag(arrays.y, cmd[:n], cmd[n], settings.h, settings.n_sub,
+                                   model, src, scr, settings.diagnostics,
+                                   arrays.diag)  # fmt: skip
+    pcode, r, t, psi_ref, r_ref = _post_row(code, done, da_sq, t_prev, k, cmd, a_c, arrays,
+                                            task, settings)  # fmt: skip
+    for i in range(a_c.shape[0]):
+        prev_a[i] = a_c[i]
     return code, done, pcode, r, t, psi_ref, r_ref
 
 
 @njit(cache=True)
-def fused_step_packed(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y,
-                      t_prev, t0, prf, dt, h, n_sub, F, Ix, U8, T32, meta, S, diag_on, diag,
-                      par, wind_e, q_mid, q_half, lever, obs, aux, terms, rec, k):  # fmt: skip
+def fused_step_packed(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings, packed):
     """:func:`fused_step` with the model packed by
-    :func:`morphgym.dynamics.control_step.pack_step_model` (five arrays to unbox per
-    call instead of ~37): the same arithmetic on the same numbers."""
-    model, src, scr = unpack_step_model(F, Ix, U8, T32, meta, S, wind_e)
-    return fused_step(action, q_trim, B, lo, hi, thr_trim, thr_scale, prev_a, a_c, cmd, y,
-                      t_prev, t0, prf, dt, h, n_sub, model, src, scr, diag_on, diag, par,
-                      wind_e, q_mid, q_half, lever, obs, aux, terms, rec, k)  # fmt: skip
+    :func:`morphgym.dynamics.control_step.pack_step_model` (packed = (F, Ix, U8, T32,
+    meta, S): six arrays to unbox per call instead of ~37): the same arithmetic on the
+    same numbers."""
+    F, Ix, U8, T32, meta, S = packed
+    model, src, scr = unpack_step_model(F, Ix, U8, T32, meta, S, task.wind_e)
+    return fused_step(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings, model, src,
+                      scr)  # fmt: skip
+
+
+@njit(cache=True)
+def _row_records(k, A, C, R, S):
+    """Row k's records of the batched env's rows, from their fields as plain tuples:
+    A of StepArrays (its record's five arrays in line), C of CommandMap, R of
+    TaskArrays, S of StepSettings."""
+    Y, PREV, PAR, OBS, AUX, TERMS, D, RY, RQC, RTHR, RW, RT = A
+    QT, B, lower, upper, THT, thr_scale = C
+    PRF, T0, wind_e, q_mid, q_half, lever = R
+    dt, h, n_sub, diag_on = S
+    arrays = StepArrays(Y[k], PREV[k], PAR[k], OBS[k], AUX[k], TERMS[k], D[k],
+                        (RY[k], RQC[k], RTHR[k], RW[k], RT[k]))  # fmt: skip
+    return (arrays, CommandMap(QT[k], B, lower, upper, THT[k], thr_scale),
+            TaskArrays(PRF[k], T0[k], wind_e, q_mid, q_half, lever),
+            StepSettings(dt, h, n_sub, diag_on))  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
-def fused_steps_batch(run, ACT, QT, B, lo, hi, THT, thr_scale, PREV, AC, CMD, Y, T, T0, PRF, dt,
-                      h, n_sub, model, src, BB, diag_on, D, PAR, wind_e, q_mid, q_half, lever,
-                      OBS, AUX, TERMS, RY, RQC, RTHR, RW, RT, KK, OI, OF):  # fmt: skip
-    """:func:`fused_step` for the rows k of N aircraft with run[k], in parallel over
-    the rows (numba threads); every per-row input and output is row k of an (N, ...)
-    array; model, src: the single step's records (src of kind TABLE), BB =
-    :func:`morphgym.dynamics.control_step.batch_buffers` (each numba thread's scratch: a
-    row's arithmetic is exactly that of one env's step). OI (N, 4) int64 receives
-    (BAD_ACTION or OK, physics status, steps done, termination status), OF (N, 4)
-    (reward, t, psi_ref, r_ref); PREV[k] becomes the clipped action AC[k]."""
-    n = QT.shape[1]
+def fused_steps_batch(run, actions, arrays, cmap, task, settings, rows, model, src, BB):
+    """:func:`fused_step` for the rows i of N aircraft with run[i], in parallel over
+    the rows (numba threads): arrays (:class:`StepArrays`), cmap (:class:`CommandMap`),
+    task (:class:`TaskArrays`) and rows (:class:`BatchRows`) hold (N, ...) rows (cmap's
+    B, lower, upper and task's wind and morph scaling shared), actions (N, n_actions)
+    those of the rows; step k of row i is rows.k[i] + 1; model, src: the single step's
+    records (src of kind TABLE), BB = :func:`morphgym.dynamics.control_step.batch_buffers`
+    (each numba thread's scratch: a row's arithmetic is exactly that of one env's
+    step). rows.oi[i] receives (BAD_ACTION or OK, physics status, steps done,
+    termination status), rows.of[i] (reward, t, psi_ref, r_ref)."""
     # a parallel loop captures plain tuples of arrays and scalars, not records: the
     # records travel as such and each row builds its own from them
+    Y, PREV, PAR, OBS, AUX, TERMS, D, rec = arrays
+    RY, RQC, RTHR, RW, RT = rec
+    A = (Y, PREV, PAR, OBS, AUX, TERMS, D, RY, RQC, RTHR, RW, RT)
+    C = (cmap.q_trim, cmap.B, cmap.lower, cmap.upper, cmap.thr_trim, cmap.thr_scale)
+    R = (task.profile, task.t0, task.wind_e, task.q_mid, task.q_half, task.lever)
+    S = (settings.dt, settings.h, settings.n_sub, settings.diagnostics)
+    T, KK, AC, CMD, OI, OF = rows.t, rows.k, rows.a_c, rows.cmd, rows.oi, rows.of
     act, thrust, m12, env, limits = model.act[:], model.thrust[:], model.mass[:12], \
         model.env[:], model.limits[:]  # fmt: skip
     bm0, bm1, bm2 = model.mass.bm
     table, rho, cA, seg = src.table[:], src.rho, src.basis.cA, src.seg[:]
-    for k in prange(Y.shape[0]):
-        if not run[k]:
+    for i in prange(Y.shape[0]):
+        if not run[i]:
             continue
-        ck = CMD[k]
-        da_sq = command_into(ACT[k], QT[k], B, lo, hi, THT[k], thr_scale, PREV[k], AC[k], ck)
-        if da_sq < 0.0:
-            OI[k, 0] = BAD_ACTION
-            continue
-        model_k = model_of(act, thrust, m12, bm0, bm1, bm2, env, limits)
-        src_k, scr_k = thread_scratch(BB, get_thread_id(), table, rho, cA, seg)
-        code, done = control_step_diag(Y[k], ck[:n], ck[n], h, n_sub, model_k, src_k, scr_k,
-                                       diag_on, D[k])  # fmt: skip
-        pcode, r, t, psi_ref, r_ref = _post_row(
-            Y[k], code, done, da_sq, T[k], T0[k], PRF[k], dt, h, n_sub, ck, AC[k], PAR[k],
-            wind_e, q_mid, q_half, lever, OBS[k], AUX[k], TERMS[k], RY[k], RQC[k], RTHR[k],
-            RW[k], RT[k], KK[k],
+        arrays_i, cmap_i, task_i, settings_i = _row_records(i, A, C, R, S)
+        model_i = model_of(act, thrust, m12, bm0, bm1, bm2, env, limits)
+        src_i, scr_i = thread_scratch(BB, get_thread_id(), table, rho, cA, seg)
+        code, done, pcode, r, t, psi_ref, r_ref = fused_step(
+            actions[i], AC[i], CMD[i], T[i], KK[i] + 1, arrays_i, cmap_i, task_i, settings_i,
+            model_i, src_i, scr_i,
         )  # fmt: skip
-        for i in range(AC.shape[1]):
-            PREV[k, i] = AC[k, i]
-        OI[k, 0] = OK
-        OI[k, 1] = code
-        OI[k, 2] = done
-        OI[k, 3] = pcode
-        OF[k, 0] = r
-        OF[k, 1] = t
-        OF[k, 2] = psi_ref
-        OF[k, 3] = r_ref
+        if code == BAD_ACTION:
+            OI[i, 0] = BAD_ACTION
+            continue
+        OI[i, 0] = OK
+        OI[i, 1] = code
+        OI[i, 2] = done
+        OI[i, 3] = pcode
+        OF[i, 0] = r
+        OF[i, 1] = t
+        OF[i, 2] = psi_ref
+        OF[i, 3] = r_ref
 
 
 @njit(cache=True)
-def batch_books(run, OI, OF, AUX, KK, T, PEAK, INTOL, elapsed, max_steps, max_episode_steps,
-                rewards, terms, truncs, ended, t_prev, peak_before, intol_before):  # fmt: skip
+def batch_books(run, aux, rows, max_steps, max_episode_steps, rewards, terms, truncs, ended):
     """The batched env's per-row bookkeeping after :func:`fused_steps_batch`, in place:
     rewards, terminations (a termination code), truncations (the env's step limit
     without a termination, or the TimeLimit's count whether or not it ended) and their
-    union ``ended``, each 0 where run is False; the step count KK, time T, peak morph
-    velocity ratio PEAK and in-tolerance count INTOL of the rows that ran, and the time
-    limit's count ``elapsed``; t_prev, peak_before, intol_before: T, PEAK, INTOL
-    before."""
+    union ``ended``, each 0 where run is False; of rows (:class:`BatchRows`) the step
+    count k, time t, peak morph velocity ratio peak and in-tolerance count in_tol of
+    the rows that ran (aux: their (N, len(AUX)) flight quantities), the time limit's
+    count elapsed, and t_before, peak_before, in_tol_before: t, peak, in_tol before."""
+    OI, OF, KK, T, PEAK, INTOL = rows.oi, rows.of, rows.k, rows.t, rows.peak, rows.in_tol
+    elapsed, t_prev = rows.elapsed, rows.t_before
+    peak_before, intol_before = rows.peak_before, rows.in_tol_before
     for i in range(run.shape[0]):
         t_prev[i] = T[i]
         peak_before[i] = PEAK[i]
@@ -398,22 +471,25 @@ def batch_books(run, OI, OF, AUX, KK, T, PEAK, INTOL, elapsed, max_steps, max_ep
         terms[i] = term
         truncs[i] = trunc
         ended[i] = term or trunc
-        r = AUX[i, 9]
+        r = aux[i, 9]
         if r > PEAK[i]:
             PEAK[i] = r
-        INTOL[i] = INTOL[i] + 1 if AUX[i, 12] != 0.0 else 0
+        INTOL[i] = INTOL[i] + 1 if aux[i, 12] != 0.0 else 0
         T[i] = OF[i, 1]
         KK[i] = k_new
 
 
 @njit(cache=True)
-def vector_info_rows(normal, T, T0, OF, PAR, AUX, TERMS, PEAK, CMD, wind_e, D, aux_rows,
-                     aux_cols, diag_on, S, cmd, W, DD):  # fmt: skip
+def vector_info_rows(normal, arrays, task, rows, diag_on, aux_rows, aux_cols, S, cmd, W, DD):
     """The batched env's info columns for the rows with normal[i] (a step that did not
-    end an episode), zero elsewhere: S (n_scalar + n_terms, N) the scalar keys' rows
-    (time, psi_ref, r_ref, AUX columns aux_cols into rows aux_rows, the heading target,
-    the airspeed error, the peak ratio) then the reward terms; cmd (N, n + 1) the
-    commands; W (N, 3) the wind; with diag_on DD (10, N, 3) the diagnostics' rows."""
+    end an episode), zero elsewhere, from its rows (arrays: :class:`StepArrays`, task:
+    :class:`TaskArrays`, rows: :class:`BatchRows`): S (n_scalar + n_terms, N) the scalar
+    keys' rows (time, psi_ref, r_ref, AUX columns aux_cols into rows aux_rows, the
+    heading target, the airspeed error, the peak ratio) then the reward terms; cmd
+    (N, n + 1) the commands; W (N, 3) the wind; with diag_on DD (10, N, 3) the
+    diagnostics' rows."""
+    T, T0, OF, PEAK, CMD = rows.t, task.t0, rows.of, rows.peak, rows.cmd
+    PAR, AUX, TERMS, D, wind_e = arrays.par, arrays.aux, arrays.terms, arrays.diag, task.wind_e
     ns = S.shape[0] - TERMS.shape[1]
     for i in range(normal.shape[0]):
         if not normal[i]:

@@ -2,9 +2,10 @@
 termination's name and text, and the success verdict.
 
 Used alike by :class:`~morphgym.envs.gull_wing.MorphingGullWingEnv` and by the batched
-env (:mod:`morphgym.envs.vector`), whose rows hold the same arrays: :class:`StepArrays`
-names the arrays one env's compiled step writes in place, :class:`EpisodeCounters` its
-per-episode numbers.
+env (:mod:`morphgym.envs.vector`), whose rows hold the same arrays:
+:class:`~morphgym.envs._kernels.StepArrays` (with the compiled step's other records, in
+:mod:`morphgym.envs._kernels`) names the arrays one env's compiled step writes in place,
+:class:`EpisodeCounters` its per-episode numbers.
 """
 
 from __future__ import annotations
@@ -131,20 +132,6 @@ def draw_episode(rng, config) -> EpisodeDraws:
     return EpisodeDraws(V_draw, h, psi0, change, pert, turb_seed,
                         draw(cfg.mass_scale_range, u2[0]), draw(cfg.inertia_scale_range, u2[1]),
                         cfg.actuator_omega if om is None else om)  # fmt: skip
-
-
-class StepArrays(NamedTuple):
-    """The arrays of one env that its compiled step reads and writes in place; the
-    batched env makes them views of its rows (``MorphingGullWingEnv.bind_step_arrays``)."""
-
-    y: np.ndarray  # (14 + 2n,) the state vector
-    prev_action: np.ndarray  # (n_actions,) the last applied (clipped) action
-    par: np.ndarray  # (K.N_PAR,) the episode's parameters of the compiled step
-    obs: np.ndarray  # (n_obs,) float32, the observation before noise
-    aux: np.ndarray  # (len(K.AUX),) the step's flight quantities
-    terms: np.ndarray  # (len(REWARD_TERMS),) the reward terms
-    diag: np.ndarray  # (10, 3) the diagnostics (rows of DIAG_KEYS)
-    record: tuple  # EpisodeRecord.arrays
 
 
 class EpisodeCounters(NamedTuple):
@@ -296,4 +283,4 @@ def episode_success(terminated: bool, info: dict, in_tol: int, dt: float, criter
     return is_success(checks, tracking, terminated, criterion)
 
 
-__all__ = ["DIAG_KEYS", "EpisodeRecord", "StepArrays", "step_info", "termination_of"]
+__all__ = ["DIAG_KEYS", "EpisodeRecord", "step_info", "termination_of"]

@@ -33,7 +33,6 @@ from morphgym.envs.episode import (
     DIAG_KEYS,
     EpisodeCounters,
     EpisodeRecord,
-    StepArrays,
     StepConstants,
     draw_episode,
     episode_success,
@@ -222,6 +221,8 @@ class MorphingGullWingEnv(gym.Env):
         self._st = None  # the State of _y, built when asked for
         self._stepper = None
         self._packed = None
+        # the compiled step's records (_kernels): made at each reset (_bind_records)
+        self._arrays = self._cmap = self._task = self._settings = None
         self._diag = np.zeros((10, 3))
         self._k = 0
         self._fuse = False
@@ -407,8 +408,9 @@ class MorphingGullWingEnv(gym.Env):
         par = step_parameters(self.V_ref, self.h_ref, self.tmax, self.profile.target,
                               self.config)  # fmt: skip
         self._par = par
+        self._bind_records()
         psi_ref, r_ref = self.profile.at(0.0)
-        obs = self._observe(y, psi_ref, r_ref, wind0)
+        obs = self._observe(y, psi_ref, r_ref)
         info = reset_info(psi_ref, self.profile.target, change, self.V_ref, self.h_ref,
                           turb_seed, tr.commands)  # fmt: skip
         if self.render_mode == "human":
@@ -439,6 +441,7 @@ class MorphingGullWingEnv(gym.Env):
             yaw = math.atan2(2 * (qt[1] * qt[2] + qt[0] * qt[3]),
                              1 - 2 * (qt[2] * qt[2] + qt[3] * qt[3]))  # fmt: skip
             self._wind = self._wind_now(yaw)
+            self._task = self._task._replace(wind_e=self._wind)
         self.record.write(self._k, y, cmd[:n], cmd[n], self._wind, t_abs)
         psi_ref, r_ref = self.profile.at(t)
         par = self._par
@@ -446,10 +449,8 @@ class MorphingGullWingEnv(gym.Env):
         par[K.P_RREF] = r_ref
         par[K.P_DASQ] = da_sq
         par[K.P_SIMSTOP] = float(phys)
-        code = K.post_step_into(
-            y, self.n, par, self._wind, self._q_mid, self._q_half, self._lever, a, self._obs,
-            self._aux, self._terms,
-        )  # fmt: skip
+        code = K.post_step_into(y, self.n, par, self._task, a, self._obs, self._aux,
+                                self._terms)  # fmt: skip
         self._prev_a = a
         reward = 0.0
         for v in self._terms.tolist():  # = tasks.total(terms): the terms in REWARD_TERMS order
@@ -477,6 +478,7 @@ class MorphingGullWingEnv(gym.Env):
         k = self._k + 1
         if k >= self.record.capacity:
             self.record.grow()
+            self._bind_records()
         na = self._na
         buf = np.empty(na + self.n + 1)  # a fresh clipped action and commands (kept)
         a = buf[:na]
@@ -489,21 +491,30 @@ class MorphingGullWingEnv(gym.Env):
         self._t = t_abs
         self._st_cmd = cmd
         self._st = None
-        self._prev_a = a
+        # the kernel has copied a into self._prev_a (the records' prev_action, in place)
         return self.finish_step(cmd, self._wind, t_abs - self._t0, psi_ref, r_ref, status,
                                 code, reward, self._diag)  # fmt: skip
 
     def _fused_call(self, a_in, a, cmd, k):
-        """The one compiled call of :meth:`_step_fused` (state, observation, reward
-        terms and record filled in place)."""
-        F, Ix, U8, T32, meta, S = self._packed
-        return K.fused_step_packed(
-            a_in, self._q_trim, self._B, self.cmd_lo, self.cmd_hi, self._thr_trim, THROTTLE_SCALE,
-            self._prev_a, a, cmd, self._y, self._t, self._t0, self._prf, self.dt,
-            self._stepper.h, self.substeps, F, Ix, U8, T32, meta, S, self.step_diagnostics,
-            self._diag, self._par, self._wind, self._q_mid, self._q_half, self._lever,
-            self._obs, self._aux, self._terms, self.record.arrays, k,
-        )  # fmt: skip
+        """The one compiled call of :meth:`_step_fused` (state, previous action,
+        observation, reward terms and record filled in place)."""
+        return K.fused_step_packed(a_in, a, cmd, self._t, k, self._arrays, self._cmap,
+                                   self._task, self._settings, self._packed)  # fmt: skip
+
+    def _bind_records(self):
+        """Make the compiled step's records (:mod:`morphgym.envs._kernels`) of this env's
+        current arrays: after a reset, when the arrays are rebound or the record grows.
+        The settings only with the compiled path (its substep)."""
+        self._arrays = self.step_arrays()
+        self._cmap = K.CommandMap(self._q_trim, self._B, self.cmd_lo, self.cmd_hi,
+                                  self._thr_trim, THROTTLE_SCALE)  # fmt: skip
+        self._task = K.TaskArrays(self._prf, self._t0, self._wind, self._q_mid, self._q_half,
+                                  self._lever)  # fmt: skip
+        self._settings = (
+            None
+            if self._stepper is None
+            else K.StepSettings(self.dt, self._stepper.h, self.substeps, self.step_diagnostics)
+        )
 
     def finish_step(self, cmd, wind, t, psi_ref, r_ref, status, code, reward, diag):
         """The step's return once the compiled step has filled the state, observation,
@@ -569,18 +580,19 @@ class MorphingGullWingEnv(gym.Env):
                              self._rate_step if rate else None, self.cmd_lo, self.cmd_hi,
                              self._q_mid, self._q_half, self._lever)  # fmt: skip
 
-    def step_arrays(self) -> StepArrays:
+    def step_arrays(self) -> K.StepArrays:
         """The arrays this env's compiled step reads and writes in place (after reset)."""
-        return StepArrays(self._y, self._prev_a, self._par, self._obs, self._aux,
-                          self._terms, self._diag, self.record.arrays)  # fmt: skip
+        return K.StepArrays(self._y, self._prev_a, self._par, self._obs, self._aux,
+                            self._terms, self._diag, self.record.arrays)  # fmt: skip
 
-    def bind_step_arrays(self, arrays: StepArrays) -> None:
+    def bind_step_arrays(self, arrays: K.StepArrays) -> None:
         """Step in ``arrays`` (holding this env's values) from now on, until the next
         reset makes the state, previous action and parameters afresh."""
         self._y, self._prev_a, self._par = arrays.y, arrays.prev_action, arrays.par
         self._obs, self._aux, self._terms, self._diag = (arrays.obs, arrays.aux,
                                                          arrays.terms, arrays.diag)  # fmt: skip
         self.record.bind(*arrays.record)
+        self._bind_records()
 
     def counters(self) -> EpisodeCounters:
         """The episode's trim, times, heading profile and step counters."""
@@ -651,13 +663,10 @@ class MorphingGullWingEnv(gym.Env):
         # heading frame -> NED: u along the heading, v to its right, w down
         return self.wind_e + np.array([c * g[0] - s * g[1], s * g[0] + c * g[1], g[2]])
 
-    def _observe(self, y, psi_ref, r_ref, wind):
+    def _observe(self, y, psi_ref, r_ref):
         """The observation at reset (the step computes it in post_step_into)."""
-        par = self._par
-        K.observe_into(
-            y, self.n, par[K.P_VREF], par[K.P_HREF], psi_ref, r_ref, wind, self._q_mid,
-            self._q_half, self._lever, self.tmax, self._prev_a, self._obs, self._aux,
-        )  # fmt: skip
+        K.observe_into(y, self.n, self._par, psi_ref, r_ref, self._task, self._prev_a,
+                       self._obs, self._aux)  # fmt: skip
         return self.returned_observation(self._obs)
 
     def returned_observation(self, obs):

@@ -40,13 +40,7 @@ from gymnasium.vector.utils import batch_space
 from morphgym.dynamics.status import Status
 from morphgym.envs import _kernels as K
 from morphgym.envs.actions import THROTTLE_SCALE, raise_non_finite, rate_to_absolute
-from morphgym.envs.episode import (
-    DIAG_KEYS,
-    INFO_FROM_AUX,
-    STEP_INFO_FLOATS,
-    StepArrays,
-    step_info,
-)
+from morphgym.envs.episode import DIAG_KEYS, INFO_FROM_AUX, STEP_INFO_FLOATS, step_info
 from morphgym.envs.gull_wing import MorphingGullWingEnv
 from morphgym.envs.tasks import REWARD_TERMS
 
@@ -179,6 +173,18 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._wind = np.array(cfg.wind_e, dtype=float)  # of every row: set_wind changes it
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        # the compiled calls' records (morphgym.envs._kernels) of these rows, made once
+        c = self.constants
+        self._arrays = K.StepArrays(self._Y, self._PREV, self._PAR, self._OBSR, self._AUX,
+                                    self._TERMS, self._D, self._REC)  # fmt: skip
+        self._cmap = K.CommandMap(self._QT, c.command_matrix, c.cmd_lower, c.cmd_upper,
+                                  self._THT, THROTTLE_SCALE)  # fmt: skip
+        self._task = K.TaskArrays(self._PRF, self._T0, self._wind, c.q_mid, c.q_half, c.lever)
+        self._settings = K.StepSettings(cfg.dt, self.stepper.single.h, self.n_sub,
+                                        cfg.step_diagnostics)  # fmt: skip
+        self._rows = K.BatchRows(self._T, self._KK, self._PEAK, self._INTOL, self._elapsed,
+                                 self._T_B, self._PEAK_B, self._INTOL_B, self._AC, self._CMD,
+                                 self._OI, self._OF)  # fmt: skip
         self._obs = np.zeros((self.num_envs,) + e0.observation_space.shape, np.float32)
         self.env_infos: list[dict] = [{} for _ in range(self.num_envs)]
         # the SB3 adapter reads env_infos / final_infos and not gymnasium's batched info
@@ -223,7 +229,7 @@ class MorphingGullWingVectorEnv(VectorEnv):
         self._KK[i] = c.k
         self._PEAK[i] = c.peak_ratio
         self._INTOL[i] = c.in_tol
-        e.bind_step_arrays(StepArrays(
+        e.bind_step_arrays(K.StepArrays(
             self._Y[i], self._PREV[i], self._PAR[i], self._OBSR[i], self._AUX[i],
             self._TERMS[i], self._D[i], tuple(R[i] for R in self._REC),
         ))  # fmt: skip
@@ -235,16 +241,10 @@ class MorphingGullWingVectorEnv(VectorEnv):
 
     def _run(self, run, actions):
         """The compiled step of the rows with run[i] (one numba-parallel call)."""
-        c, cfg = self.constants, self.config
         s = self.stepper.single
         K.fused_steps_batch(  # the rows that do not run leave their actions unread
-            run, actions, self._QT, c.command_matrix, c.cmd_lower, c.cmd_upper, self._THT,
-            THROTTLE_SCALE, self._PREV, self._AC, self._CMD, self._Y, self._T, self._T0,
-            self._PRF, cfg.dt, s.h, self.n_sub, s.fp.model, s.src, self.stepper.B,
-            cfg.step_diagnostics, self._D,
-            self._PAR, self._wind, c.q_mid, c.q_half, c.lever, self._OBSR, self._AUX,
-            self._TERMS, self._RY, self._RQC, self._RTHR, self._RW, self._RT, self._KK + 1,
-            self._OI, self._OF,
+            run, actions, self._arrays, self._cmap, self._task, self._settings, self._rows,
+            s.fp.model, s.src, self.stepper.B,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ gym API
@@ -308,11 +308,8 @@ class MorphingGullWingVectorEnv(VectorEnv):
         truncs = np.empty(N, dtype=bool)
         ended = np.empty(N, dtype=bool)  # kept as the next step's autoreset rows
         peak_before, intol_before, t_prev = self._PEAK_B, self._INTOL_B, self._T_B
-        K.batch_books(
-            run, OI, OF, self._AUX, self._KK, self._T, self._PEAK, self._INTOL, self._elapsed,
-            self.config.max_steps, self.max_episode_steps, rewards, terms, truncs, ended,
-            t_prev, peak_before, intol_before,
-        )  # fmt: skip
+        K.batch_books(run, self._AUX, self._rows, self.config.max_steps, self.max_episode_steps,
+                      rewards, terms, truncs, ended)  # fmt: skip
         code = OI[:, 3]
         self.final_obs = [None] * N
         self.final_infos = [None] * N
@@ -419,9 +416,8 @@ class MorphingGullWingVectorEnv(VectorEnv):
             wind = np.empty((N, 3))
             diag = self.config.step_diagnostics
             D = np.empty((self._D.shape[1], N, 3) if diag else (0, 0, 3))
-            K.vector_info_rows(normal, self._T, self._T0, self._OF, self._PAR, self._AUX,
-                               self._TERMS, self._PEAK, self._CMD, self._wind, self._D,
-                               _AUX_ROWS, _AUX_COLS, diag, S, cmd, wind, D)  # fmt: skip
+            K.vector_info_rows(normal, self._arrays, self._task, self._rows, diag, _AUX_ROWS,
+                               _AUX_COLS, S, cmd, wind, D)  # fmt: skip
             nk = len(_SCALAR_KEYS) + 2 + len(REWARD_TERMS) + 2 + (len(DIAG_KEYS) if diag else 0)
             M = np.empty((nk, N), dtype=np.bool_)
             M[:] = normal
