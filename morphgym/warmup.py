@@ -324,10 +324,11 @@ def _stages():
                 stp.step_diag(y, p["cmd"][:n], p["cmd"][n], 1, p["diag"], diag_on)
                 par[K.P_DASQ] = da_sq
                 K.post_step_into(y, n, par, task, p["a"], p["obs"], p["aux"], p["terms"])
-            for k in (1, 2):
-                K.fused_step_packed(a_in, p["a"], p["cmd"], 0.02 * (k - 1), k, p["arrays"],
-                                    p["cmap"], task, K.StepSettings(0.02, stp.h, 1, k == 2),
-                                    p["packed"])  # fmt: skip
+            for k in (1, 2):  # the records as plain tuples, as the env passes them
+                settings = K.StepSettings(0.02, stp.h, 1, k == 2)
+                K.fused_step_packed(a_in, p["a"], p["cmd"], 0.02 * (k - 1), k,
+                                    tuple(p["arrays"]), tuple(p["cmap"]), tuple(task),
+                                    tuple(settings), p["packed"])  # fmt: skip
 
     def batched():
         # the batched env's numba-parallel step is a kernel of its own (~40 s to compile),

@@ -368,14 +368,19 @@ def fused_step(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings, model,
 
 @njit(cache=True)
 def fused_step_packed(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings, packed):
-    """:func:`fused_step` with the model packed by
-    :func:`morphgym.dynamics.control_step.pack_step_model` (packed = (F, Ix, U8, T32,
-    meta, S): six arrays to unbox per call instead of ~37): the same arithmetic on the
-    same numbers."""
+    """:func:`fused_step` as the env calls it from Python, at the least cost per call: the
+    model packed by :func:`morphgym.dynamics.control_step.pack_step_model` (packed =
+    (F, Ix, U8, T32, meta, S): six arrays to unbox instead of ~37), and arrays, cmap,
+    task, settings the fields of a :class:`StepArrays`, :class:`CommandMap`,
+    :class:`TaskArrays` and :class:`StepSettings` as plain tuples (``tuple(record)``),
+    made records again here: numba fingerprints a NamedTuple argument by its class and
+    field names at every call (~0.2 us a field, ~5 us for these four). The same
+    arithmetic on the same numbers."""
     F, Ix, U8, T32, meta, S = packed
+    task = TaskArrays(*task)
     model, src, scr = unpack_step_model(F, Ix, U8, T32, meta, S, task.wind_e)
-    return fused_step(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings, model, src,
-                      scr)  # fmt: skip
+    return fused_step(action, a_c, cmd, t_prev, k, StepArrays(*arrays), CommandMap(*cmap),
+                      task, StepSettings(*settings), model, src, scr)  # fmt: skip
 
 
 @njit(cache=True)

@@ -222,7 +222,7 @@ class MorphingGullWingEnv(gym.Env):
         self._stepper = None
         self._packed = None
         # the compiled step's records (_kernels): made at each reset (_bind_records)
-        self._arrays = self._cmap = self._task = self._settings = None
+        self._arrays = self._cmap = self._task = self._settings = self._call_records = None
         self._diag = np.zeros((10, 3))
         self._k = 0
         self._fuse = False
@@ -498,23 +498,26 @@ class MorphingGullWingEnv(gym.Env):
     def _fused_call(self, a_in, a, cmd, k):
         """The one compiled call of :meth:`_step_fused` (state, previous action,
         observation, reward terms and record filled in place)."""
-        return K.fused_step_packed(a_in, a, cmd, self._t, k, self._arrays, self._cmap,
-                                   self._task, self._settings, self._packed)  # fmt: skip
+        return K.fused_step_packed(a_in, a, cmd, self._t, k, *self._call_records,
+                                   self._packed)  # fmt: skip
 
     def _bind_records(self):
         """Make the compiled step's records (:mod:`morphgym.envs._kernels`) of this env's
         current arrays: after a reset, when the arrays are rebound or the record grows.
-        The settings only with the compiled path (its substep)."""
+        The settings (and the fused call's plain tuples of the four) only with the
+        compiled path (its substep)."""
         self._arrays = self.step_arrays()
         self._cmap = K.CommandMap(self._q_trim, self._B, self.cmd_lo, self.cmd_hi,
                                   self._thr_trim, THROTTLE_SCALE)  # fmt: skip
         self._task = K.TaskArrays(self._prf, self._t0, self._wind, self._q_mid, self._q_half,
                                   self._lever)  # fmt: skip
-        self._settings = (
-            None
-            if self._stepper is None
-            else K.StepSettings(self.dt, self._stepper.h, self.substeps, self.step_diagnostics)
-        )
+        self._settings = self._call_records = None
+        if self._stepper is not None:
+            self._settings = K.StepSettings(self.dt, self._stepper.h, self.substeps,
+                                            self.step_diagnostics)  # fmt: skip
+            # fused_step_packed takes them as plain tuples (cheaper to pass than records)
+            self._call_records = (tuple(self._arrays), tuple(self._cmap), tuple(self._task),
+                                  tuple(self._settings))  # fmt: skip
 
     def finish_step(self, cmd, wind, t, psi_ref, r_ref, status, code, reward, diag):
         """The step's return once the compiled step has filled the state, observation,
