@@ -117,8 +117,10 @@ class Ours:
         assert vl.n_matrix_builds - b0 == reps["full"] + 2, "full solve did not rebuild"
 
         # (b) AIC assembly alone, on the wake-frame buffers of the last build
+        fr = vl._frame
+
         def aic():
-            K.lattice_aic(vl._Cw, vl._nw, vl._Vw, vl._rptr, vl._rvtx, vl.core, vl._aic, vl._work)
+            K.lattice_aic(fr.C_w, fr.n_w, fr.V_w, vl._rptr, vl._rvtx, vl.core, vl._aic, vl._work)
 
         self.t["aic"] += samples(aic, reps["aic"])
 
@@ -147,7 +149,7 @@ class Ours:
         # ... and the induced-velocity matrices at the bound midpoints
         def induced():
             K.lattice_induced(
-                vl._Mw, vl._Ew, vl._ncomp, vl._Vw, vl._rptr, vl._rvtx, vl.core, vl._W, vl._work
+                fr.M_w, fr.E_w, vl._lat.ncomp, fr.V_w, vl._rptr, vl._rvtx, vl.core, vl._W, vl._work
             )
 
         self.t["induced"] += samples(induced, reps["aic"])

@@ -45,13 +45,22 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from morphgym.aero.records import Factors, Flight, Lattice, Loads, PanelProps, Panels, WakeFrame
+
 _INV4PI = 1.0 / (4.0 * np.pi)
 _FAST = dict(cache=True, fastmath=True, error_model="numpy")
 
 
 @njit(fastmath=True, error_model="numpy", inline="always")
-def _horseshoe(px, py, pz, ax, ay, az, bx, by, bz, dx, dy, dz, eps2):
-    """Velocity at P induced by a unit horseshoe (A, B, d); returns (u, v, w)."""
+def _horseshoe(P, A, B, d, eps2):
+    """Velocity at P induced by a unit horseshoe (A, B, d); returns (u, v, w).
+
+    P, A, B, d: (x, y, z) triples of floats; eps2: the core radius squared, m^2.
+    """
+    px, py, pz = P
+    ax, ay, az = A
+    bx, by, bz = B
+    dx, dy, dz = d
     # r1 = P - A, r2 = P - B
     r1x = px - ax
     r1y = py - ay
@@ -100,7 +109,7 @@ def _horseshoe(px, py, pz, ax, ay, az, bx, by, bz, dx, dy, dz, eps2):
 def horseshoe_velocity(P, A, B, d, eps):
     """Velocity (3,) at point P (3,) from one unit horseshoe; for tests and diagnostics."""
     u, v, w = _horseshoe(
-        P[0], P[1], P[2], A[0], A[1], A[2], B[0], B[1], B[2], d[0], d[1], d[2], eps * eps
+        (P[0], P[1], P[2]), (A[0], A[1], A[2]), (B[0], B[1], B[2]), (d[0], d[1], d[2]), eps * eps
     )
     return np.array([u, v, w])
 
@@ -127,7 +136,7 @@ def aic_matrix(P, nrm, A, B, d, eps, out):
         row = out[i]
         for j in range(n):
             u, v, w = _horseshoe(
-                px, py, pz, ax[j], ay[j], az[j], bx[j], by[j], bz[j], dx, dy, dz, eps2
+                (px, py, pz), (ax[j], ay[j], az[j]), (bx[j], by[j], bz[j]), (dx, dy, dz), eps2
             )
             row[j] = nx * u + ny * v + nz * w
 
@@ -151,7 +160,7 @@ def velocity_matrices(P, A, B, d, eps, Wx, Wy, Wz):
         rz = Wz[i]
         for j in range(n):
             u, v, w = _horseshoe(
-                px, py, pz, ax[j], ay[j], az[j], bx[j], by[j], bz[j], dx, dy, dz, eps2
+                (px, py, pz), (ax[j], ay[j], az[j]), (bx[j], by[j], bz[j]), (dx, dy, dz), eps2
             )
             rx[j] = u
             ry[j] = v
@@ -195,13 +204,20 @@ def lattice_vertices(A, B, rptr, rvtx, V):
 
 
 @njit(cache=True, error_model="numpy")
-def pose_lattice(A0, B0, C0, M0, n0, body, R, t, rptr, rvtx, A, B, C, M, nrm, V):
+def pose_lattice(design, body, R, t, rptr, rvtx, posed, V):
     """Posed panel points (X = R[body] @ X0 + t[body]), normals and lattice vertices.
 
-    As :func:`morphgym.geometry.kinematics.transform_points` and ``rotate_vectors``
-    (same arithmetic) on A, B, C, M and the normals in one pass, then
-    :func:`lattice_vertices`.
+    design, posed: :class:`~morphgym.aero.records.Panels` (or their fields as plain
+    tuples), the design pose and the posed panels (out); body (N,) int64 rigid body
+    of each panel, R (nb, 3, 3), t (nb, 3) m its pose; rptr, rvtx the runs; V (3, nv)
+    out. As :func:`morphgym.geometry.kinematics.transform_points` and
+    ``rotate_vectors`` (same arithmetic) on A, B, C, M and the normals in one pass,
+    then :func:`lattice_vertices`.
     """
+    design = Panels(*design)
+    posed = Panels(*posed)
+    A0, B0, C0, M0, n0 = design.A_b, design.B_b, design.C_b, design.M_b, design.n_b
+    A, B, C, M, nrm = posed.A_b, posed.B_b, posed.C_b, posed.M_b, posed.n_b
     for i in range(A0.shape[0]):
         k = body[i]
         for a in range(3):
@@ -215,17 +231,23 @@ def pose_lattice(A0, B0, C0, M0, n0, body, R, t, rptr, rvtx, A, B, C, M, nrm, V)
 
 
 @njit(**_FAST)
-def wake_setup(d, C, nrm, M, V, A, B, Q, Cw, nw, Mw, Vw, E, Ew):
+def wake_setup(d, C, nrm, M, V, A, B, frame):
     """Wake frame and the solver's copies of the geometry in it.
 
-    Q (3, 3): rotation, rows (d, e2, e3) right-handed, Q @ d = x (exact for
-    d = -x); Cw, nw, Mw (N, 3) = control points, normals, bound midpoints and
-    Vw (3, nv) = vertices, rotated. E (N, 3, 3): per-panel orthonormal bases
-    (e1, e2, l/|l|), right-handed, l = B - A (body axes); Ew[i, r] = Q @ E[i, r].
-    The loads need only the induced velocity across each bound leg (v x l), so
-    the solver stores its components along e1 and e2, along l only for
-    Prandtl-Glauert.
+    d (3,): unit wake direction; C, nrm, M (N, 3): control points, normals, bound
+    midpoints and V (3, nv): vertices (body axes, stretched with Prandtl-Glauert);
+    A, B (N, 3): the posed bound legs. Out: ``frame``, a
+    :class:`~morphgym.aero.records.WakeFrame` (or its fields as a plain tuple):
+    Q (3, 3) rotation, rows (d, e2, e3) right-handed, Q @ d = x (exact for
+    d = -x); C_w, n_w, M_w, V_w the targets, normals, midpoints and vertices,
+    rotated; E_b (N, 3, 3) per-panel orthonormal bases (e1, e2, l/|l|),
+    right-handed, l = B - A (body axes); E_w[i, r] = Q @ E_b[i, r]. The loads
+    need only the induced velocity across each bound leg (v x l), so the solver
+    stores its components along e1 and e2, along l only for Prandtl-Glauert.
     """
+    frame = WakeFrame(*frame)
+    Q, Cw, nw, Mw, Vw = frame.Q, frame.C_w, frame.n_w, frame.M_w, frame.V_w
+    E, Ew = frame.E_b, frame.E_w
     dx, dy, dz = d[0], d[1], d[2]
     # e2 = unit(d x a), a the axis least aligned with d; e3 = d x e2
     if abs(dx) <= abs(dy) and abs(dx) <= abs(dz):
@@ -435,8 +457,17 @@ def lattice_aic(P, nrm, V, rptr, rvtx, eps, out, work):
 
 
 @njit(**_FAST, inline="always")
-def _legs(px, py, pz, X, Y, Z, m, eps2, e1y, e1z, e2y, e2z, e3y, e3z, ncomp, S, T1, T2, T3):
-    """Vertex pass of :func:`lattice_induced` over m vertices: 1/(4 pi |r|), projected legs."""
+def _legs(P, ends, m, eps2, e, ncomp, out):
+    """Vertex pass of :func:`lattice_induced` over m vertices: 1/(4 pi |r|), projected legs.
+
+    P: the target (x, y, z); ends: the vertices' coordinate arrays (X, Y, Z); e: the
+    y, z components of the target's basis (e1y, e1z, e2y, e2z, e3y, e3z); out: the
+    arrays (S, T1, T2, T3) to fill (T3 only with ncomp = 3). Wake frame.
+    """
+    px, py, pz = P
+    X, Y, Z = ends
+    e1y, e1z, e2y, e2z, e3y, e3z = e
+    S, T1, T2, T3 = out
     if ncomp == 3:
         for v in range(m):
             rx = px - X[v]
@@ -540,9 +571,9 @@ def lattice_induced(P, Ew, ncomp, V, rptr, rvtx, eps, W, work):
                     TB3[v] = t3
             if e_hi > e_lo:
                 _legs(
-                    px, py, pz, ex[e_lo:], ey[e_lo:], ez[e_lo:], e_hi - e_lo, eps2,
-                    e1y, e1z, e2y, e2z, e3y, e3z, ncomp,
-                    SE[e_lo:], TE1[e_lo:], TE2[e_lo:], TE3[e_lo:],
+                    (px, py, pz), (ex[e_lo:], ey[e_lo:], ez[e_lo:]), e_hi - e_lo, eps2,
+                    (e1y, e1z, e2y, e2z, e3y, e3z), ncomp,
+                    (SE[e_lo:], TE1[e_lo:], TE2[e_lo:], TE3[e_lo:]),
                 )  # fmt: skip
                 for r in range(e_lo, e_hi):
                     k = rptr[r + 1] - j0
@@ -733,12 +764,17 @@ def _tri(lu, Df, Db, piv, g):
 
 
 @njit(**_FAST)
-def _circulation(C, nrm, vm_C, wx, wy, wz, ox, oy, oz, lu, Df, Db, piv, aic, anorm, vec, gamma):
+def _circulation(C, nrm, vm_C, u, omega, fac, gamma):
     """Right-hand side of eq. 1 and its solution (see :func:`lattice_solve`).
 
-    Returns the number of refinement steps (0 with double factors), -1 if the
-    refinement did not converge.
+    C, nrm, vm_C (N, 3): control points, normals and their morphing velocities (body
+    axes); u: (x, y, z) wind - V_b, m/s; omega: (x, y, z) body rates, rad/s; fac: a
+    :class:`~morphgym.aero.records.Factors`; gamma (N,) out. Returns the number of
+    refinement steps (0 with double factors), -1 if the refinement did not converge.
     """
+    wx, wy, wz = u
+    ox, oy, oz = omega
+    lu, Df, Db, piv, aic, anorm, vec = fac.lu, fac.Df, fac.Db, fac.piv, fac.aic, fac.anorm, fac.vec
     n = gamma.shape[0]
     mixed = aic.shape[0] == n
     b = vec[0]
@@ -795,29 +831,25 @@ def lattice_circulation(C, nrm, vm_C, V_b, omega_b, wind_b, lu, piv, gamma):
     wx = wind_b[0] - V_b[0]
     wy = wind_b[1] - V_b[1]
     wz = wind_b[2] - V_b[2]
-    vec = np.empty((2, n))
-    _circulation(
-        C, nrm, vm_C, wx, wy, wz, omega_b[0], omega_b[1], omega_b[2], lu, Df, Db, piv,
-        np.empty((0, 0)), 0.0, vec, gamma,
-    )  # fmt: skip
+    fac = Factors(lu, Df, Db, piv, np.empty((0, 0)), 0.0, np.empty((2, n)))
+    _circulation(C, nrm, vm_C, (wx, wy, wz), (omega_b[0], omega_b[1], omega_b[2]), fac, gamma)
 
 
 @njit(**_FAST)
-def lattice_solve(
-    mode, ncomp, Mw, Vw, rptr, rvtx, eps, E, Ew, W, work, lu, Df, Db, piv, aic, anorm, vec,
-    C, nrm, A, B, M, area, cd0, planform, vm_C, vm_M,
-    V_b, omega_b, wind_b, pg_k, d_pg, rho,
-    gamma, F, dp, Fp, Mp, FM,
-):  # fmt: skip
+def lattice_solve(mode, lattice, frame, fac, panels, props, vm_C, vm_M, flight, loads):
     """Circulations and loads at cached AIC factors (paper eqs. 1-3, corrected).
 
     mode 0: solve with the stored induced-velocity matrices W; 1: fill W first
     (:func:`lattice_induced`); 2: fill W only. The loads are the same code in
-    every mode.
+    every mode. The records (:mod:`morphgym.aero.records`, each the record or its
+    fields as a plain tuple): ``lattice`` a Lattice, ``frame`` a WakeFrame (of the
+    AIC build), ``fac`` its Factors, ``panels`` the posed Panels, ``props`` their
+    PanelProps, ``flight`` the Flight condition, ``loads`` the Loads (out); vm_C,
+    vm_M (N, 3) m/s: morphing velocities of the control points and bound midpoints.
 
     Lattice (wake frame of the AIC build, see :func:`lattice_aic`): bound
-    midpoints Mw, vertices Vw, runs rptr/rvtx, core eps; E, Ew (N, 3, 3) panel
-    bases from :func:`wake_setup`; W (>= ncomp, N, N): W[r, i, j] = e_r(i) .
+    midpoints M_w, vertices V_w, runs rptr/rvtx, core eps; E_b, E_w (N, 3, 3)
+    panel bases from :func:`wake_setup`; W (>= ncomp, N, N): W[r, i, j] = e_r(i) .
     v_j(M_i), ncomp = 2 (3 with Prandtl-Glauert); work (23, >= N + 2).
 
     Circulations: right-hand side ``-n_i . v_air(C_i)``; ``lu`` (N, N), C order,
@@ -836,21 +868,34 @@ def lattice_solve(
     v_air(M_j) + induced (Prandtl-Glauert: its component along d_pg scaled by
     1 + pg_k); F_j = rho Gamma_j v_loc x l_j + 0.5 rho cd0_j area_j |v_air| v_air,
     l_j = B_j - A_j; dp_j = n_j . (KJ part of F_j) / area_j. Out: gamma (N,),
-    F (N, 3), dp (N,), per-planform force and moment about O Fp, Mp (P, 3),
-    FM (2, 3) totals (force, moment).
+    F_b (N, 3), dp (N,), per-planform force and moment about O Fp_b, Mp_b (P, 3),
+    FM_b (2, 3) totals (force, moment).
     """
+    lat = Lattice(*lattice)
+    frame = WakeFrame(*frame)
+    fac = Factors(*fac)
+    pan = Panels(*panels)
+    props = PanelProps(*props)
+    flight = Flight(*flight)
+    out = Loads(*loads)
+    ncomp, W, E = lat.ncomp, lat.W, frame.E_b
+    C, nrm, A, B, M = pan.C_b, pan.n_b, pan.A_b, pan.B_b, pan.M_b
+    area, cd0, planform = props.area, props.cd0, props.planform
+    V_b, omega_b, wind_b, rho = flight.V_b, flight.omega_b, flight.wind_b, flight.rho
+    pg_k, d_pg = flight.pg_k, flight.d_pg
+    gamma, F, dp, Fp, Mp, FM = out.gamma, out.F_b, out.dp, out.Fp_b, out.Mp_b, out.FM_b
     n = gamma.shape[0]
     if mode != 0:
-        lattice_induced(Mw, Ew, ncomp, Vw, rptr, rvtx, eps, W, work)
+        lattice_induced(
+            frame.M_w, frame.E_w, ncomp, frame.V_w, lat.rptr, lat.rvtx, lat.eps, W, lat.work
+        )
         if mode == 2:
             return 0
     wx = wind_b[0] - V_b[0]
     wy = wind_b[1] - V_b[1]
     wz = wind_b[2] - V_b[2]
     ox, oy, oz = omega_b[0], omega_b[1], omega_b[2]
-    status = _circulation(
-        C, nrm, vm_C, wx, wy, wz, ox, oy, oz, lu, Df, Db, piv, aic, anorm, vec, gamma
-    )
+    status = _circulation(C, nrm, vm_C, (wx, wy, wz), (ox, oy, oz), fac, gamma)
     if status < 0:
         return status
     Fp[:, :] = 0.0

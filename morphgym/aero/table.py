@@ -73,8 +73,8 @@ from morphgym.aero.basis import direct_basis
 
 FORMAT = 2  # bump when the file layout changes (2: the file records its format)
 # modules whose source decides the bases (a change there invalidates every table)
-_CODE_FILES = ("aero/basis.py", "aero/kernels.py", "aero/vlm.py", "geometry/kinematics.py",
-               "aero/table.py")  # fmt: skip
+_CODE_FILES = ("aero/basis.py", "aero/kernels.py", "aero/records.py", "aero/vlm.py",
+               "geometry/kinematics.py", "aero/table.py")  # fmt: skip
 
 
 # ----------------------------------------------------------------- compiled kernels

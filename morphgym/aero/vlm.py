@@ -36,6 +36,7 @@ from scipy.linalg.lapack import dgetrf, sgetrf
 from threadpoolctl import ThreadpoolController
 
 from morphgym.aero import kernels as K
+from morphgym.aero.records import Factors, Lattice, PanelProps, Panels, WakeFrame
 from morphgym.geometry import kinematics as kin
 
 WAKES = ("freestream", "body")
@@ -154,6 +155,12 @@ class VortexLattice:
         self.vm_C = np.zeros((n, 3))
         self.vm_M = np.zeros((n, 3))
         self._vm_zero = True
+        # the kernels' records (morphgym.aero.records), made once; the kernels get them
+        # as plain tuples (``tuple(record)``), which numba dispatches faster than NamedTuples
+        ps = self.panels
+        self._design = Panels(ps.A, ps.B, ps.C, ps.M, ps.normal)
+        self._posed = Panels(self.A, self.B, self.C, self.M, self.normal)
+        self._props = PanelProps(ps.area, ps.cd0, ps.planform)
         self._aic = np.empty((n, n))  # AIC, then (in place) the LU factors of its transpose
         self._init_lattice()
         self._lu = None
@@ -187,9 +194,7 @@ class VortexLattice:
         # induced-velocity matrices at the bound midpoints, projected on the panel bases
         # (e1, e2 across the bound leg, e3 along it; e3 only for Prandtl-Glauert)
         self._W = np.empty((3, n, n))
-        self._E = np.empty((n, 3, 3))
-        self._Ew = np.empty((n, 3, 3))
-        self._ncomp = 2
+        self._lat = Lattice(self._rptr, self._rvtx, self.core, 2, self._W, self._work)
         self._Df = np.empty((n // 8, 8, 8))  # inverted diagonal blocks of the LU factors
         self._Db = np.empty((n // 8, 8, 8))
         self._vec = np.empty((2, n))
@@ -197,13 +202,14 @@ class VortexLattice:
         self._fac = self._aic  # the factors the solve kernel uses (float64 or float32)
         self._ref = _EMPTY2  # the double AIC to refine against (mixed precision only)
         self._anorm = 0.0
+        self._factors = None  # the Factors of _fac, made by _factor
         self.n_refinements = 0  # refinement steps of the last solve (mixed precision)
-        # wake-frame copies (trailing legs along +x) of targets, normals and vertices
-        self._Q = np.eye(3)
-        self._Cw = np.empty((n, 3))
-        self._nw = np.empty((n, 3))
-        self._Mw = np.empty((n, 3))
-        self._Vw = np.empty((3, nv))
+        # wake-frame copies (trailing legs along +x) of targets, normals and vertices, and
+        # the panel bases
+        self._frame = WakeFrame(
+            np.eye(3), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((3, nv)),
+            np.empty((n, 3, 3)), np.empty((n, 3, 3)),
+        )  # fmt: skip
         self._w_pending = True  # W* stale: the next solve fills them
 
     def set_shape(self, q, p=None) -> None:
@@ -214,8 +220,8 @@ class VortexLattice:
             tr = self.tree
             tr.pose(q)
             K.pose_lattice(
-                ps.A, ps.B, ps.C, ps.M, ps.normal, ps.body, tr.R, tr.t, self._rptr, self._rvtx,
-                self.A, self.B, self.C, self.M, self.normal, self.V,
+                tuple(self._design), ps.body, tr.R, tr.t, self._rptr, self._rvtx,
+                tuple(self._posed), self.V,
             )  # fmt: skip
             self._q_geom = q.copy()
             self._d_mat = None  # geometry changed: matrices stale
@@ -259,13 +265,13 @@ class VortexLattice:
             dw = d_wake + k * (d_wake @ d_inf) * d_inf
             dw = dw / np.linalg.norm(dw)
         self._w_pending = True
+        fr = self._frame
         K.wake_setup(
-            np.ascontiguousarray(dw, dtype=float), C, nrm, M, V, self.A, self.B,
-            self._Q, self._Cw, self._nw, self._Mw, self._Vw, self._E, self._Ew,
-        )  # fmt: skip
-        self._ncomp = 2 if k == 0.0 else 3
+            np.ascontiguousarray(dw, dtype=float), C, nrm, M, V, self.A, self.B, tuple(fr)
+        )
+        self._lat = self._lat._replace(ncomp=2 if k == 0.0 else 3)
         K.lattice_aic(
-            self._Cw, self._nw, self._Vw, self._rptr, self._rvtx, self.core, self._aic, self._work
+            fr.C_w, fr.n_w, fr.V_w, self._rptr, self._rvtx, self.core, self._aic, self._work
         )
         if self.n >= self.mixed_min_n:
             if self._lu32 is None:
@@ -305,6 +311,9 @@ class VortexLattice:
         # with single-precision factors the solve refines against the double AIC
         self._fac, self._lu = a, a.T
         self._ref = self._aic if a.dtype == np.float32 else _EMPTY2
+        self._factors = Factors(
+            a, self._Df, self._Db, self._piv, self._ref, self._anorm, self._vec
+        )
         K.lu_block_inverses(a, self._Df, self._Db)
         if info > 0 and a.dtype == np.float64:
             warnings.warn(
@@ -321,27 +330,26 @@ class VortexLattice:
 
     def _kernel(self, mode, gamma, V_b, omega_b, wind_b, rho, d_inf):
         """Run :func:`~morphgym.aero.kernels.lattice_solve` (mode 0, 1 or 2, see there)."""
-        n, ps = self.n, self.panels
+        n = self.n
         F = np.empty((n, 3))
         dp = np.empty(n)
         Fp = np.empty((self.n_planforms, 3))
         Mp = np.empty((self.n_planforms, 3))
         FM = np.empty((2, 3))
-        args = (
-            self._ncomp, self._Mw, self._Vw, self._rptr, self._rvtx, self.core,
-            self._E, self._Ew, self._W, self._work,
-        )  # fmt: skip
-        rest = (
-            self.C, self.normal, self.A, self.B, self.M, ps.area, ps.cd0, ps.planform,
-            self.vm_C, self.vm_M, V_b, omega_b, wind_b, self._pg(d_inf), d_inf, rho,
-            gamma, F, dp, Fp, Mp, FM,
-        )  # fmt: skip
-        fac = (self._fac, self._Df, self._Db, self._piv, self._ref, self._anorm, self._vec)
-        status = K.lattice_solve(mode, *args, *fac, *rest)
+        # the fields of a Flight and a Loads (plain tuples: see __init__)
+        flight = (V_b, omega_b, wind_b, rho, self._pg(d_inf), d_inf)
+        loads = (gamma, F, dp, Fp, Mp, FM)
+
+        def run(mode):
+            return K.lattice_solve(
+                mode, tuple(self._lat), tuple(self._frame), tuple(self._factors),
+                tuple(self._posed), tuple(self._props), self.vm_C, self.vm_M, flight, loads,
+            )  # fmt: skip
+
+        status = run(mode)
         if status < 0:  # mixed-precision refinement failed: refactor in double, redo
             self._factor(self._aic, dgetrf)
-            fac = (self._fac, self._Df, self._Db, self._piv, self._ref, self._anorm, self._vec)
-            K.lattice_solve(0, *args, *fac, *rest)
+            run(0)
         self.n_refinements = max(status, 0)
         self._w_pending = False
         return F, dp, Fp, Mp, FM

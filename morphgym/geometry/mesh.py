@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import fnmatch
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -49,6 +50,29 @@ class PanelSet:
     @property
     def n(self) -> int:
         return int(self.A.shape[0])
+
+
+class ChordStrips(NamedTuple):
+    """A planform's chordwise strips (nc,), as chord fractions (0 leading edge, 1 trailing)."""
+
+    x0: np.ndarray  # strip leading edges
+    x1: np.ndarray  # strip trailing edges
+    xq: np.ndarray  # quarter-chord points (bound legs)
+    xc: np.ndarray  # three-quarter-chord points (control points)
+    slope: np.ndarray  # camber slope dz/dx at xc
+
+
+class MeshArrays(NamedTuple):
+    """The panel arrays :func:`trapezoid_panels` fills (design pose, body axes); the
+    fields of :class:`PanelSet` of the same names."""
+
+    A: np.ndarray  # (N, 3) m, bound-leg start
+    B: np.ndarray  # (N, 3) m, bound-leg end
+    C: np.ndarray  # (N, 3) m, control point
+    M: np.ndarray  # (N, 3) m, bound-leg midpoint
+    normal: np.ndarray  # (N, 3) unit camber normal at C
+    corners: np.ndarray  # (N, 4, 3) m, LE-left, LE-right, TE-right, TE-left
+    area: np.ndarray  # (N,) m^2
 
 
 def oriented_sections(planform) -> tuple[list, tuple[int, ...]]:
@@ -135,11 +159,10 @@ def planform_mesh(planform, chord_scale: float = 1.0, span_scale: float = 1.0):
         "corners": np.empty((n, 4, 3)),
         "area": np.empty(n),
     }
+    strips = ChordStrips(np.ascontiguousarray(x0), np.ascontiguousarray(x1), xq, xc, slope)
     trapezoid_panels(
-        np.ascontiguousarray(le, dtype=float), np.ascontiguousarray(cv, dtype=float),
-        np.ascontiguousarray(x0), np.ascontiguousarray(x1), xq, xc, slope,
-        np.concatenate(etas), eta_ptr, out["A"], out["B"], out["C"], out["M"],
-        out["normal"], out["corners"], out["area"],
+        np.ascontiguousarray(le, dtype=float), np.ascontiguousarray(cv, dtype=float), strips,
+        np.concatenate(etas), eta_ptr, MeshArrays(**out),
     )  # fmt: skip
     return out
 
@@ -166,18 +189,17 @@ def _cross_unit(ax, ay, az, bx, by, bz, out):
 
 
 @njit(cache=True)
-def trapezoid_panels(
-    le, cv, x0, x1, xq, xc, slope, eta, eta_ptr, A, B, C, M, normal, corners, area
-):  # fmt: skip
+def trapezoid_panels(le, cv, strips, eta, eta_ptr, out):
     """Panels of the trapezoids between consecutive sections, trapezoid by trapezoid,
     chordwise strip by strip, spanwise across each strip (the lattice's run order).
 
-    le, cv: (K, 3) section leading edges and chord vectors; x0, x1 (nc,) chord
-    fractions of the strip edges, xq, xc their quarter and three-quarter points,
-    slope (nc,) camber slope at xc; eta: spanwise stations of trapezoid t in
-    eta[eta_ptr[t]:eta_ptr[t + 1]]. Fills A, B, C, M, normal (N, 3), corners
-    (N, 4, 3) (LE-left, LE-right, TE-right, TE-left) and area (N,).
+    le, cv: (K, 3) section leading edges and chord vectors, m; strips: the
+    :class:`ChordStrips`; eta: spanwise stations of trapezoid t in
+    eta[eta_ptr[t]:eta_ptr[t + 1]]. Fills ``out``, a :class:`MeshArrays`.
     """
+    x0, x1, xq, xc, slope = strips.x0, strips.x1, strips.xq, strips.xc, strips.slope
+    A, B, C, M, normal = out.A, out.B, out.C, out.M, out.normal
+    corners, area = out.corners, out.area
     nc = xq.shape[0]
     c0 = np.empty(3)
     c1 = np.empty(3)
