@@ -404,10 +404,11 @@ def _stages():
 # what an env needs compiled before its first step (the batched env adds "batched env",
 # aero="exact" and integrator="rkm" add "exact path")
 ENV_STAGES = ("lattice", "trim", "environment")
-# seconds each stage took to compile on an idle 2-core machine (python -m morphgym.warmup
-# --force prints them; docs/performance.md); the notice sums the ones it runs
-STAGE_SECONDS = {"lattice": 25, "trim": 15, "environment": 95, "batched env": 45,
-                 "exact path": 30}  # fmt: skip
+# seconds each stage took to compile on an idle 2-core machine, measured with
+# `python -m morphgym.warmup --force --times` (2026-12-24: 21.3, 21.1, 92.2, 53.5, 20.6 s;
+# docs/performance.md); the notice sums the ones it runs
+STAGE_SECONDS = {"lattice": 21, "trim": 21, "environment": 92, "batched env": 54,
+                 "exact path": 21}  # fmt: skip
 
 
 def env_stages(aero: str = "table", integrator: str = "rk4", batched: bool = False) -> tuple:

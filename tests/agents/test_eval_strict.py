@@ -99,7 +99,7 @@ def test_seed_sets_set_the_seeds(monkeypatch, capsys, argv, seed, episodes):
 
     def fake(specs, n, s, env_kwargs, *args, **kw):
         got.update(specs=specs, episodes=n, seed=s, env_kwargs=env_kwargs, args=args)
-        return {"lqr": {"env_id": "MorphingGullWing-v1"}}
+        return {"lqr": {"env_id": "MorphingGullWing-v1", "criterion": "the strict criterion"}}
 
     monkeypatch.setattr(ev, "evaluate", fake)
     assert ev.main(["--controller", "lqr", *argv]) == 0
@@ -143,7 +143,7 @@ def _fake_model_row(rate, stops, env_id="MorphingGullWing-v1"):
         "env_id": env_id, "kind": "model", "strict_success_rate": rate,
         "strict_success_ci95": list(wilson(round(rate * 20), 20)), "success_rate": rate,
         "roll_p2p_deg": 2.0 * rate, "stop_contact_episodes": stops, "gull_travel_deg": 100.0,
-        "settling_time_s": math.nan,
+        "settling_time_s": math.nan, "criterion": "the strict criterion",
     }  # fmt: skip
 
 
