@@ -186,15 +186,41 @@ def main(argv=None) -> int:
     from agents.metrics import SEED_SETS
     from morphgym.aircraft import load_aircraft
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--rows", nargs="*", default=list(ROWS))
-    p.add_argument("--aircraft", nargs="*", default=list(AIRCRAFT))
-    p.add_argument("--episodes", type=int, default=SEED_SETS["test"][1])
-    p.add_argument("--seed", type=int, default=SEED_SETS["test"][0])
+    p = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
+    p.add_argument("--rows", nargs="*", default=list(ROWS), metavar="ROW",
+                   help=f"controller rows, of {', '.join(ROWS)} (default: all; none with "
+                   "a bare --rows)")  # fmt: skip
+    p.add_argument(
+        "--aircraft",
+        nargs="*",
+        default=list(AIRCRAFT),
+        metavar="NAME",
+        help=f"bundled aircraft, of {', '.join(AIRCRAFT)} (default: both)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=SEED_SETS["test"][1],
+        help="episodes per cell (default: the test set's 100)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=SEED_SETS["test"][0],
+        help="first episode seed (default: the test set's 100000)",
+    )
     p.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
                    help="a learned row: its name and SB3 .zip; repeatable")  # fmt: skip
-    p.add_argument("--out", default=os.path.join(ROOT, "agents", "results", "m4"))
-    p.add_argument("--figure", default=os.path.join(ROOT, "docs", "figures", "m4_turn.png"))
+    p.add_argument(
+        "--out",
+        default=os.path.join(ROOT, "agents", "results", "m4"),
+        help="directory of m4_experiment.json and table.md",
+    )
+    p.add_argument(
+        "--figure",
+        default=os.path.join(ROOT, "docs", "figures", "m4_turn.png"),
+        help='the lqr/pid roll-in figure ("" for none)',
+    )
     a = p.parse_args(argv)
     for m in a.model:
         name, _, path = m.partition("=")
