@@ -215,9 +215,11 @@ def stage_stamp(name: str) -> Path:
     return base.with_name(f"{base.name}.{name.replace(' ', '_')}")
 
 
-def _drop_stamps() -> None:
+def _drop_stamps(stages_only: bool = False) -> None:
+    """Remove the code version's stamps; ``stages_only`` keeps the version's own stamp,
+    so the next warm-up reruns every stage on the numba cache instead of dropping it."""
     base = stamp_path()
-    for p in [base, *base.parent.glob(f"{base.name}.*")]:
+    for p in [*([] if stages_only else [base]), *base.parent.glob(f"{base.name}.*")]:
         with contextlib.suppress(OSError):
             p.unlink()
 
@@ -405,7 +407,7 @@ def _stages():
 # aero="exact" and integrator="rkm" add "exact path")
 ENV_STAGES = ("lattice", "trim", "environment")
 # seconds each stage took to compile on an idle 2-core machine, measured with
-# `python -m morphgym.warmup --force --times` (2026-12-24: 21.3, 21.1, 92.2, 53.5, 20.6 s;
+# `python -m morphgym.warmup --recompile --times` (2026-12-24: 21.3, 21.1, 92.2, 53.5, 20.6 s;
 # docs/performance.md); the notice sums the ones it runs
 STAGE_SECONDS = {"lattice": 21, "trim": 21, "environment": 92, "batched env": 54,
                  "exact path": 21}  # fmt: skip
@@ -505,12 +507,20 @@ def _write_stamp(path: Path) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--force", action="store_true", help="run the workload even if warm")
+    ap.add_argument("--force", action="store_true",
+                    help="run every stage's workload even if warm, on the kernels numba has "
+                    "cached (seconds): a check that the warm-up works")  # fmt: skip
+    ap.add_argument(
+        "--recompile",
+        action="store_true",
+        help="drop morphgym's numba cache and compile every stage anew (minutes)",
+    )
     ap.add_argument("--times", action="store_true",
-                    help="with --force: time each stage and print its seconds")  # fmt: skip
+                    help="time each stage and print its seconds (with --recompile: the "
+                    "compile times)")  # fmt: skip
     args = ap.parse_args(argv)
-    if args.force:
-        _drop_stamps()
+    if args.recompile or args.force:
+        _drop_stamps(stages_only=not args.recompile)
     t0 = time.perf_counter()
     if args.times:
         for name, _ in _stages():

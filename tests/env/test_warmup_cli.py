@@ -12,6 +12,7 @@ import sys
 
 
 def test_warmup_command_runs_every_stage_and_exits():
+    """--force runs every stage's workload (on the cached kernels) and the process exits."""
     r = subprocess.run(
         [sys.executable, "-m", "morphgym.warmup", "--force"],
         capture_output=True,
@@ -68,3 +69,22 @@ def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
     assert r.returncode == 0, r.stderr[-2000:]
     hits, misses = map(int, r.stdout.split()[-2:])
     assert misses == 0 and hits >= 4, (hits, misses, r.stderr[-2000:])
+
+
+def test_force_keeps_the_cache_and_recompile_drops_it(tmp_path, monkeypatch):
+    """--force reruns the stages on numba's cache (the code version's stamp stays, so no
+    cache is cleared); --recompile drops that stamp too, which makes the next warm-up
+    clear morphgym's numba cache and compile anew."""
+    from morphgym import warmup
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    base = warmup.stamp_path()
+    stages = [warmup.stage_stamp(nm) for nm in ("lattice", "batched env")]
+    for p in [base, *stages]:
+        p.write_text("1\n")
+    warmup._drop_stamps(stages_only=True)
+    assert base.exists() and not any(p.exists() for p in stages)
+    for p in stages:
+        p.write_text("1\n")
+    warmup._drop_stamps()
+    assert not base.exists() and not any(p.exists() for p in stages)
