@@ -46,8 +46,10 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# the suite on every core (pytest-xdist; TEST_JOBS=0 runs it in one process)
+TEST_JOBS ?= auto
 test: $(STAMP) lint
-	$(PY) -m pytest tests
+	$(PY) -m pytest tests -n $(TEST_JOBS)
 
 # no thread variables: the benchmarks measure what a user gets with the defaults;
 # bench/report.py then writes docs/performance.md from their JSON (and bench/results/)
