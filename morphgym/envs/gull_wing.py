@@ -255,10 +255,7 @@ class MorphingGullWingEnv(gym.Env):
         self._st = st
         self._y = y
         self._t = float(t)
-        cmd = np.empty(self.n + 1)
-        cmd[: self.n] = q_cmd
-        cmd[self.n] = thr
-        self._st_cmd = cmd
+        self._st_cmd = np.append(np.asarray(q_cmd, np.float64), float(thr))  # (morph..., thr)
 
     def _make_sim(self, ac, omega):
         from morphgym.dynamics.control_step import TableFastPath
@@ -340,10 +337,10 @@ class MorphingGullWingEnv(gym.Env):
                 raise ValueError(f"options['turbulence_seed']={ts!r}: expected an int >= 0")
             turb_seed = int(ts)
         if "heading_change_deg" in opts:
-            change = math.radians(
-                check_number("options['heading_change_deg']", opts["heading_change_deg"], -180,
-                             180)
-            )  # fmt: skip
+            hc = check_number(
+                "options['heading_change_deg']", opts["heading_change_deg"], -180, 180
+            )
+            change = math.radians(hc)
         if self.task == "hold":
             change = 0.0
 
@@ -373,9 +370,8 @@ class MorphingGullWingEnv(gym.Env):
         self._turb_seed = turb_seed
         if self.w20 > 0:
             sig, L = low_altitude_params(self.h_ref, self.w20)
-            self.turb = DrydenTurbulence(
-                sig, L, self.V_ref, self.dt, np.random.default_rng(turb_seed)
-            )
+            rng = np.random.default_rng(turb_seed)
+            self.turb = DrydenTurbulence(sig, L, self.V_ref, self.dt, rng)
         wind0 = self._wind_now(psi0).copy()
         self._wind = wind0
         if st is None:  # the state vector at once (its State is built when asked for)
@@ -461,7 +457,7 @@ class MorphingGullWingEnv(gym.Env):
         """``action_mode="rate"``: the absolute action that the rate action gives from the
         last applied one (:func:`rate_to_absolute`; ValueError naming a non-finite
         channel)."""
-        a = self._action_array(action)
+        a = action_array(action, self.action_names)
         if not np.isfinite(a).all():
             self._bad_action(a)
         u = rate_to_absolute(
@@ -474,7 +470,7 @@ class MorphingGullWingEnv(gym.Env):
     def _step_fused(self, action):
         """:meth:`step` through one compiled call (:func:`_kernels.fused_step`): the
         table-aero path in constant wind, with the arithmetic of the separate calls."""
-        a_in = self._action_array(action)
+        a_in = action_array(action, self.action_names)
         k = self._k + 1
         if k >= self.record.capacity:
             self.record.grow()
@@ -639,13 +635,9 @@ class MorphingGullWingEnv(gym.Env):
             "cmd_upper": self.cmd_hi.copy(),
         }
 
-    def _action_array(self, action) -> np.ndarray:
-        """The action as float64 of the action space's shape, or ValueError naming it."""
-        return action_array(action, self.action_names)
-
     def _command(self, action):
         """(clipped action, commands [morph (rad)..., throttle], mean squared action change)."""
-        a = self._action_array(action)
+        a = action_array(action, self.action_names)
         buf = np.empty(self._na + self.n + 1)  # one allocation for both (hot path)
         a_c = buf[: self._na]
         cmd = buf[self._na :]
@@ -701,10 +693,8 @@ class MorphingGullWingEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
-    def __getstate__(self):
-        d = self.__dict__.copy()
-        d["_renderer"] = None  # a matplotlib figure; rebuilt on the next render()
-        return d
+    def __getstate__(self):  # the renderer's matplotlib figure is rebuilt on next render()
+        return {**self.__dict__, "_renderer": None}
 
 
 __all__ = ["MorphingGullWingEnv", "REWARD_TERMS", "set_wind"]
