@@ -44,6 +44,7 @@ MACHINES = {
     "env.json": DEV_MACHINE,
     "memory_1M.json": DEV_MACHINE,
     "cold_start_4.json": DEV_MACHINE,
+    "warmup_stages.json": "the project's 2-core development machine, idle (Linux)",
 }
 
 # floors and targets of the env's speed, steps/s at default settings
@@ -234,6 +235,8 @@ def find_sources(bench_dir: Path, results: Path) -> dict[str, Source | None]:
             load(env_out, True, "cold_start"),
             *(load(p, False) for p in sorted(results.glob("cold_start_*.json"))),
         ),
+        # python -m morphgym.warmup --recompile --times --json bench/results/warmup_stages.json
+        "stages": load(results / "warmup_stages.json", False),
     }
     for name in ("vlm", "sim"):
         src[name] = newest(
@@ -548,6 +551,42 @@ def section_cold(s: Source | None) -> list[str]:
     return out + [""]
 
 
+# the stages a configuration compiles (morphgym.warmup.env_stages)
+STAGE_USE = {"lattice": "every env", "trim": "every env",
+             "environment": "every env (with the aero table)",
+             "batched env": "the batched env (`train.py --vec batched`)",
+             "exact path": '`aero="exact"`, `integrator="rkm"`'}  # fmt: skip
+
+
+def section_stages(s: Source | None) -> list[str]:
+    """The warm-up's stages and what each costs on a cold cache."""
+    if s is None:
+        return []
+    d = s.data
+    st = d.get("stages_s") or {}
+    if not st:
+        return []
+    one = sum(st.get(k, 0.0) for k in ("lattice", "trim", "environment"))
+    out = [
+        "#### The warm-up's stages",
+        "",
+        dated(s) + load_note(d),
+        "",
+        f"`{d.get('command', 'python -m morphgym.warmup --recompile --times')}`: each stage "
+        "compiled anew, in turn. An env compiles only the stages its configuration needs.",
+        "",
+        "| stage | compiled for | seconds |",
+        "| --- | --- | --- |",
+        *(f"| {k} | {STAGE_USE.get(k, '')} | {g(v, 1)} |" for k, v in st.items()),
+        f"| all | `python -m morphgym.warmup` | {g(d.get('total_s'), 1)} |",
+        "",
+        f"A single env's first process compiles {g(one, 0)} s of them (lattice, trim and "
+        "environment).",
+        "",
+    ]
+    return out
+
+
 def section_vlm(s: Source | None) -> list[str]:
     out = [
         "## The lattice (`bench/vlm.py`)",
@@ -752,6 +791,7 @@ def render(src: dict[str, Source | None]) -> str:
     lines += ["", SPREAD_AFTER, ""]
     lines += section_memory(src.get("memory"))
     lines += section_cold(src.get("cold"))
+    lines += section_stages(src.get("stages"))
     lines += section_vlm(src.get("vlm")) + [""]
     lines += section_sim(src.get("sim")) + [""]
     lines += section_peers(src.get("env"))

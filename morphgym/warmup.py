@@ -518,17 +518,42 @@ def main(argv=None) -> int:
     ap.add_argument("--times", action="store_true",
                     help="time each stage and print its seconds (with --recompile: the "
                     "compile times)")  # fmt: skip
+    ap.add_argument(
+        "--json",
+        metavar="FILE",
+        help="with --times: write the stages' seconds, the date and the load "
+        "average to FILE (bench/report.py reads bench/results/warmup_stages.json)",
+    )
     args = ap.parse_args(argv)
+    if args.json and not args.times:
+        ap.error("--json needs --times")
     if args.recompile or args.force:
         _drop_stamps(stages_only=not args.recompile)
     t0 = time.perf_counter()
+    load0 = os.getloadavg() if hasattr(os, "getloadavg") else None
+    stages = {}
     if args.times:
         for name, _ in _stages():
             t1 = time.perf_counter()
             ensure_compiled(quiet=True, need=(name,))
-            print(f"morphgym: stage {name!r}: {time.perf_counter() - t1:.1f} s")
+            stages[name] = round(time.perf_counter() - t1, 1)
+            print(f"morphgym: stage {name!r}: {stages[name]:.1f} s")
     did = ensure_compiled()
     dt = time.perf_counter() - t0
+    if args.json:
+        import datetime
+        import json
+
+        rec = {
+            "date": datetime.date.today().isoformat(),
+            "recompile": bool(args.recompile),
+            "stages_s": stages,
+            "total_s": round(dt, 1),
+            "load_average_start": list(load0) if load0 else None,
+            "load_average_end": list(os.getloadavg()) if load0 else None,
+            "command": "python -m morphgym.warmup " + " ".join(argv or sys.argv[1:]),
+        }
+        Path(args.json).write_text(json.dumps(rec, indent=1) + "\n")
     print(f"morphgym: kernels {'compiled' if did or args.times else 'already compiled'} "
           f"({dt:.1f} s)")  # fmt: skip
     return 0

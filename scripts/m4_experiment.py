@@ -31,6 +31,7 @@ import argparse
 import json
 import math
 import os
+import shlex
 import sys
 import time
 
@@ -253,7 +254,9 @@ def main(argv=None) -> int:
                       flush=True)  # fmt: skip
     from agents.evaluation import clean
 
-    cmd = "python scripts/m4_experiment.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    cmd = "python scripts/m4_experiment.py " + shlex.join(
+        argv if argv is not None else sys.argv[1:]
+    )
     with open(os.path.join(a.out, "m4_experiment.json"), "w") as f:
         json.dump(clean({"command": cmd.strip(), "env_id": ENV_ID, "seed": a.seed,
                          "episodes": a.episodes, "summary": res, "episodes_raw": raw}), f,

@@ -1,4 +1,4 @@
 - steps: 3002368
-  steps_per_s: 2592.3
+  steps_per_s: 2788.5
   total_steps: 3002368
-  wall_s: 1158.2
+  wall_s: 1076.7

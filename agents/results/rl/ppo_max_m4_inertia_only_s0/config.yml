@@ -18,6 +18,7 @@ env_kwargs:
   - 40.0
   - 70.0
   success_roll_p2p_deg: 5.0
+  success_pitch_p2p_deg: 2.0
   success_cmd_rate_deg_s: 20.0
   success_no_stop_contact: true
   command_margin_deg: 2.0
