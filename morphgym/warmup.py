@@ -407,10 +407,10 @@ def _stages():
 # aero="exact" and integrator="rkm" add "exact path")
 ENV_STAGES = ("lattice", "trim", "environment")
 # seconds each stage took to compile on an idle 2-core machine, measured with
-# `python -m morphgym.warmup --recompile --times` (2026-12-24: 21.3, 21.1, 92.2, 53.5, 20.6 s;
-# docs/performance.md); the notice sums the ones it runs
-STAGE_SECONDS = {"lattice": 21, "trim": 21, "environment": 92, "batched env": 54,
-                 "exact path": 21}  # fmt: skip
+# `python -m morphgym.warmup --recompile --times --json bench/results/warmup_stages.json`
+# (2026-12-24; docs/performance.md); the notice sums the ones it runs
+STAGE_SECONDS = {"lattice": 21, "trim": 20, "environment": 82, "batched env": 54,
+                 "exact path": 24}  # fmt: skip
 
 
 def env_stages(aero: str = "table", integrator: str = "rk4", batched: bool = False) -> tuple:
