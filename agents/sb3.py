@@ -147,7 +147,7 @@ def make_vec_env(
         from morphgym.warmup import ensure_compiled, env_stages
 
         kw = env_kwargs or {}  # compile once here, not once per worker
-        ensure_compiled(need=env_stages(kw.get("aero", "table"), kw.get("integrator", "rk4")))
+        ensure_compiled(need=env_stages(**{k: kw[k] for k in ("aero", "integrator") if k in kw}))
         return SubprocVecEnv(fns, start_method="forkserver")
     return DummyVecEnv(fns)
 

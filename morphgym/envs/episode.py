@@ -19,7 +19,6 @@ from morphgym.dynamics.status import TERMINATION, Status
 from morphgym.envs import _kernels as K
 from morphgym.envs.quality import is_success, window_checks
 from morphgym.envs.tasks import REWARD_TERMS
-from morphgym.envs.vehicle import set_wind
 
 # the diagnostics of a step (step_diagnostics=True), in the rows of its (10, 3) array:
 # the morphing moments and forces, then the aerodynamic force and moment (body axes)
@@ -80,7 +79,7 @@ class EpisodeRecord:
         outs = []
         try:
             for j in range(k + 1):
-                set_wind(sim, self.wind_e[j])
+                sim.set_wind(self.wind_e[j])
                 y = self.y[j]
                 qc = self.q_cmd[j]
                 thr = float(self.throttle[j])
@@ -88,7 +87,7 @@ class EpisodeRecord:
                 outs.append((float(self.t[j]), y.copy(), qc.copy(), thr, d))
             hist = sim._history(outs)
         finally:
-            set_wind(sim, self.wind_e[k])
+            sim.set_wind(self.wind_e[k])
         if termination is not None:
             hist.status = "stopped"
             hist.reason = f"{termination[0]}: {termination[1]}"

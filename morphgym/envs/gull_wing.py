@@ -50,7 +50,6 @@ from morphgym.envs.vehicle import (
     load_env_aircraft,
     morph_levers,
     scaled_aircraft,
-    set_wind,
     start_state,
     step_diagnostics,
     trim_speed,
@@ -329,7 +328,7 @@ class MorphingGullWingEnv(gym.Env):
             )
             self.sim = self._make_sim(ac, om)
             self._sim_key = sim_key
-        set_wind(self.sim, self.wind_e)
+        self.sim.set_wind(self.wind_e)
 
         if "turbulence_seed" in opts:
             ts = opts["turbulence_seed"]
@@ -424,7 +423,7 @@ class MorphingGullWingEnv(gym.Env):
         n = self.n
         wind = self._wind  # held over the step (sampled at its start)
         if self.turb is not None:
-            set_wind(self.sim, wind)
+            self.sim.set_wind(wind)
         y, t_abs, (phys, status), diag = self._advance(cmd)
         self._y = y
         self._t = t_abs
@@ -697,4 +696,4 @@ class MorphingGullWingEnv(gym.Env):
         return {**self.__dict__, "_renderer": None}
 
 
-__all__ = ["MorphingGullWingEnv", "REWARD_TERMS", "set_wind"]
+__all__ = ["MorphingGullWingEnv", "REWARD_TERMS"]

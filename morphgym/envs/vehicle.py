@@ -153,13 +153,6 @@ def env_trim(ac, key, mesh, airspeed: float, gull_deg, airspeed_range):
     return tr
 
 
-def set_wind(sim, wind_e) -> None:
-    """Give ``sim`` the wind ``wind_e`` (NED, m/s) for its next calls
-    (:meth:`morphgym.sim.Simulator.set_wind`); tests/env/test_env_physics.py checks that
-    a step after this equals a step of a Simulator built with that wind, bit for bit."""
-    sim.set_wind(wind_e)
-
-
 # uniform half-widths of the start perturbations at perturbation_scale = 1
 PERTURB = {"airspeed": 1.0, "alpha_deg": 0.5, "beta_deg": 0.5, "roll_deg": 2.0,
            "pitch_deg": 1.0, "rate": 0.02}  # fmt: skip
@@ -243,4 +236,4 @@ def step_diagnostics(sim, y, q_cmd, thr) -> dict:
     return fast.diagnostics(y, q_cmd, thr)
 
 
-__all__ = ["env_trim", "load_env_aircraft", "morph_levers", "set_wind", "start_state"]
+__all__ = ["env_trim", "load_env_aircraft", "morph_levers", "start_state"]

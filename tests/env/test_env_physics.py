@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import morphgym
-from morphgym.envs.gull_wing import set_wind
 
 
 def make(**kw):
@@ -22,7 +21,7 @@ def test_set_wind_equals_a_simulator_built_with_that_wind():
     cmd = np.concatenate((tr.state.q_cmd + np.array([0.05, -0.05, 0.02, 0.0]), [0.3]))
     ref = morphgym.Simulator(ac, mesh="coarse", integrator="rk4", dt=0.01, wind_e=tuple(w))
     sim = morphgym.Simulator(ac, mesh="coarse", integrator="rk4", dt=0.01)
-    set_wind(sim, w)
+    sim.set_wind(w)
     s_ref, s = tr.state, tr.state
     for _ in range(5):
         s_ref = ref.step(s_ref, cmd, 0.02)
