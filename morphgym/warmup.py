@@ -210,8 +210,10 @@ def stamp_path() -> Path:
     return _stamp_dir() / f"morphgym-warm-{code_key()}"
 
 
-def stage_stamp(name: str) -> Path:
-    base = stamp_path()
+def stage_stamp(name: str, base: Path | None = None) -> Path:
+    """The stamp of one stage, beside the code version's ``base`` (default
+    :func:`stamp_path`; pass it to hash the sources once)."""
+    base = stamp_path() if base is None else base
     return base.with_name(f"{base.name}.{name.replace(' ', '_')}")
 
 
@@ -446,13 +448,16 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None, need=None) ->
     if key in _done_needs:
         return False
 
+    stamp = stamp_path()  # hashes the kernel sources: once per call
+
     def todo():
-        if not stamp_path().exists():
+        if not stamp.exists():
             return [st for st in all_stages if st[0] in names]
-        return [st for st in all_stages if st[0] in names and not stage_stamp(st[0]).exists()]
+        wanted = [st for st in all_stages if st[0] in names]
+        return [st for st in wanted if not stage_stamp(st[0], stamp).exists()]
 
     out = sys.stderr if stream is None else stream
-    lock = stamp_path().parent / "morphgym-warm.lock"
+    lock = stamp.parent / "morphgym-warm.lock"
     if not todo():
         if not damaged_cache_files():
             _done_needs.add(key)
@@ -465,7 +470,6 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None, need=None) ->
         if not run:
             _done_needs.add(key)
             return False
-        stamp = stamp_path()
         if not stamp.exists():
             if real:  # a new code version: recompile all of it against this code
                 clear_stale_cache()
@@ -487,7 +491,7 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None, need=None) ->
                     out.write(f" [{i + 1}/{len(run)}] {name}")
                     out.flush()
                 fn()
-                _write_stamp(stage_stamp(name))
+                _write_stamp(stage_stamp(name, stamp))
         finally:
             _running = False
             os.environ.pop(_RUNNING_ENV, None)
