@@ -33,6 +33,7 @@ from morphgym.aero.table import AeroTable, packed_size, table_basis_into, table_
 from morphgym.analysis.aero_check import episode_errors, random_episodes
 from morphgym.dynamics.fast import rhs_into, workspace
 from morphgym.dynamics.mass import lumps_analytic_derivatives_of, lumps_fd_derivatives_of
+from morphgym.dynamics.records import LumpDerivatives, Lumps, MassChain
 
 
 @njit(cache=False)
@@ -62,13 +63,14 @@ def best_of(f, repeats=5):
 @njit(cache=False)
 def _deriv_loop(Q, kind, mass, need, X, dX, HX, Jo, dJ, HJ):
     parent, axis, hinge, gains, X0, body, m, coupled = mass[:8]
+    chain = MassChain(parent, axis, hinge, gains)
+    lumps = Lumps(X0, body, m)
+    out = LumpDerivatives(X, dX, HX, Jo, dJ, HJ)
     for k in range(Q.shape[0]):
         if kind == 0:
-            lumps_fd_derivatives_of(parent, axis, hinge, gains, X0, body, m, Q[k], 1e-4,
-                                    coupled, need, X, dX, HX, Jo, dJ, HJ)  # fmt: skip
+            lumps_fd_derivatives_of(chain, lumps, Q[k], 1e-4, coupled, need, out)
         else:
-            lumps_analytic_derivatives_of(parent, axis, hinge, gains, X0, body, m, Q[k],
-                                          coupled, need, X, dX, HX, Jo, dJ, HJ)  # fmt: skip
+            lumps_analytic_derivatives_of(chain, lumps, Q[k], coupled, need, out)
 
 
 def rhs_costs(ac, mesh, n_eval=5000, repeats=5):

@@ -434,9 +434,8 @@ class Simulator:
         # the arrays of the hard-stop impact (morphgym.dynamics.actuators.hard_stops),
         # the same the compiled path's kernels get
         self.stop_mass = (
-            mm._parent, mm._axis, mm._hinge, mm._gains, mm.X0, mm.body, mm.m, mm.coupled,
-            float(mm.delta), float(mm.mass), self.eom.J_ref.copy(),
-            {"full": 0, "inertia_only": 1, "rigid": 2}[self.config.model],
+            *mm.chain, *mm.lump_set, mm.coupled, float(mm.delta), float(mm.mass),
+            self.eom.J_ref.copy(), {"full": 0, "inertia_only": 1, "rigid": 2}[self.config.model],
         )  # fmt: skip
         self.final_state: State | None = None  # where the last run ended
         self.last_status = Status.OK  # how the last run ended (morphgym.dynamics.status)

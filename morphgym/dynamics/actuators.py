@@ -67,6 +67,7 @@ from morphgym.dynamics.mass import (
     lumps_fd_derivatives_of,
     lumps_rates,
 )
+from morphgym.dynamics.records import LumpDerivatives, Lumps, MassChain
 
 
 @njit(cache=True)
@@ -114,17 +115,15 @@ def _variant_terms(q, p, mass):
     if model == 0:
         for i in range(n):
             need[i] = 1 if p[i] != 0.0 else 0
+    chain = MassChain(parent, axis, hinge, gains)
+    lumps = Lumps(X0, body, m)
+    out = LumpDerivatives(X, dX, HX, Jo, dJ, HJ)
     # the momenta of the path's own right-hand side: delta 0 marks the compiled path's
     # analytic derivatives, otherwise the exact path's central differences
     if delta == 0.0:
-        lumps_analytic_derivatives_of(
-            parent, axis, hinge, gains, X0, body, m, q, coupled, need, X, dX, HX, Jo, dJ, HJ
-        )
+        lumps_analytic_derivatives_of(chain, lumps, q, coupled, need, out)
     else:
-        lumps_fd_derivatives_of(
-            parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo, dJ,
-            HJ,
-        )  # fmt: skip
+        lumps_fd_derivatives_of(chain, lumps, q, delta, coupled, need, out)
     if model == 1:
         return Jo, d, dd, h
     vec = np.empty((5, 3))

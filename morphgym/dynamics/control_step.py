@@ -33,6 +33,7 @@ from morphgym.dynamics.records import (
     Environment,
     Limits,
     MassArrays,
+    MassTerms,
     Scratch,
     Segment,
     StepModel,
@@ -58,11 +59,11 @@ def table_diag_into(y, qc, thr, model, src, scr, out):
         _table_basis_at(scr.qmid, src, scr)
     ydot = scr.ks[0]
     ws = scr.ws
-    rhs_into(y, qc, thr, model.act, model.thrust, model.mass, basis, model.env, (scr.X, scr.Jo),
-             ws, ydot)  # fmt: skip
+    J = rhs_into(y, qc, thr, model.act, model.thrust, model.mass, basis, model.env,
+                 (scr.X, scr.Jo), ws, ydot)  # fmt: skip
     vec = ws.vec
-    eom_diag_into(model.mass.m_tot, ws.Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10],
-                  y[10:13], ydot[7:10], ydot[10:13], out)  # fmt: skip
+    terms = MassTerms(model.mass.m_tot, J, ws.Jdot, vec[0], vec[1], vec[2], vec[3], vec[4])
+    eom_diag_into(terms, y[7:10], y[10:13], ydot[7:10], ydot[10:13], out)
     for a in range(3):
         out[8, a] = ws.loads[0, a]
         out[9, a] = ws.loads[1, a]

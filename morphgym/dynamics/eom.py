@@ -20,7 +20,8 @@ With ``d = r_cm(q)`` and its body-frame rates ``dd``, ``ddd``, ``h_rel`` and
     [ m I     -m [d]x ] [Vdot]   [F_ext + m g_b - m w x V - m (ddd + 2 w x dd + w x (w x d))]
     [ m [d]x   J      ] [wdot] = [tau_ext - w x J w - Jdot w - hdot - w x h - m d x (w x V)]
 
-(h = h_rel, hdot = hdot_rel).
+(h = h_rel, hdot = hdot_rel). The mass-side terms m, J, Jdot, d, dd, ddd, h, hdot
+travel together as one :class:`~morphgym.dynamics.records.MassTerms` record.
 
 ``tau_ext`` is about O and includes the gravity moment ``d x m g_b``. Model
 variants (docs/design.md section 6): ``full``; ``inertia_only`` (J(q) and Jdot w
@@ -39,6 +40,7 @@ from numba import njit
 
 from morphgym.aero.basis import AeroBasisCache
 from morphgym.dynamics.actuators import MorphActuators, ThrustLag
+from morphgym.dynamics.records import MassTerms
 
 MODELS = ("full", "inertia_only", "rigid")
 G0 = 9.80665
@@ -195,13 +197,17 @@ def _kinematic_terms(Jdot, d, dd, V, w):
 
 
 @njit(cache=True)
-def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
+def eom_solve(terms, V, w, F_ext, tau_ext, g_b):
     """Solve the coupled 6x6 system of docs/design.md section 6 (see module docstring).
 
-    ``tau_ext`` about O must not contain the gravity moment; it is added here
-    as ``d x m g_b``. Returns the scalars (Vdot_x, Vdot_y, Vdot_z, wdot_x, wdot_y,
-    wdot_z): no arrays, as this runs at every stage of every step.
+    terms: the mass side, a :class:`~morphgym.dynamics.records.MassTerms` (m, J,
+    Jdot, d, dd, ddd, h, hdot); V, w: velocity of O (m/s) and body rates (rad/s);
+    F_ext (N), tau_ext (N m, about O), g_b (m/s^2): body axes. ``tau_ext`` must not
+    contain the gravity moment; it is added here as ``d x m g_b``. Returns the
+    scalars (Vdot_x, Vdot_y, Vdot_z, wdot_x, wdot_y, wdot_z): no arrays, as this
+    runs at every stage of every step.
     """
+    m, J, Jdot, d, dd, ddd, h, hdot = terms
     d0, d1, d2 = d[0], d[1], d[2]
     w0, w1, w2 = w[0], w[1], w[2]
     c0, c1, c2, wwd0, wwd1, wwd2, wdd0, wdd1, wdd2, Jd0, Jd1, Jd2 = _kinematic_terms(
@@ -259,17 +265,20 @@ def eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b):
 
 
 @njit(cache=True)
-def eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot):
-    """The paper's morphing moments and forces (docs/design.md section 6) after the solve:
-    (8, 3) rows M1..M4, F1..F4 (N m, N), body axes."""
+def eom_diag(terms, V, w, Vdot, wdot):
+    """The paper's morphing moments and forces (docs/design.md section 6) after the solve
+    of :func:`eom_solve` (terms: its :class:`~morphgym.dynamics.records.MassTerms`, J
+    unused here; Vdot, wdot its solution): (8, 3) rows M1..M4, F1..F4 (N m, N), body
+    axes."""
     diag = np.empty((8, 3))
-    eom_diag_into(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot, diag)
+    eom_diag_into(terms, V, w, Vdot, wdot, diag)
     return diag
 
 
 @njit(cache=True)
-def eom_diag_into(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot, diag):
+def eom_diag_into(terms, V, w, Vdot, wdot, diag):
     """:func:`eom_diag` into diag (at least 8 rows, 3): no heap allocation."""
+    m, _, Jdot, d, dd, ddd, h, hdot = terms
     d0, d1, d2 = d[0], d[1], d[2]
     w0, w1, w2 = w[0], w[1], w[2]
     c0, c1, c2, wwd0, wwd1, wwd2, wdd0, wdd1, wdd2, Jd0, Jd1, Jd2 = _kinematic_terms(
@@ -307,17 +316,17 @@ def quat_rate(quat, w, out):
 
 
 @njit(cache=True)
-def eom_kernel(m, J, Jdot, d, dd, ddd, h, hdot, quat, V, w, F_ext, tau_ext, g_b):
-    """:func:`eom_solve` with arrays out: (Vdot, wdot, quat_dot, diag (8, 3) = M1..M4,
-    F1..F4)."""
-    v0, v1, v2, e0, e1, e2 = eom_solve(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F_ext, tau_ext, g_b)
+def eom_kernel(terms, quat, V, w, F_ext, tau_ext, g_b):
+    """:func:`eom_solve` (same arguments, and the attitude quaternion quat (4,)) with
+    arrays out: (Vdot, wdot, quat_dot, diag (8, 3) = M1..M4, F1..F4)."""
+    v0, v1, v2, e0, e1, e2 = eom_solve(terms, V, w, F_ext, tau_ext, g_b)
     wdot = np.empty(3)
     wdot[0], wdot[1], wdot[2] = e0, e1, e2
     Vdot = np.empty(3)
     Vdot[0], Vdot[1], Vdot[2] = v0, v1, v2
     qd = np.empty(4)
     quat_rate(quat, w, qd)
-    diag = eom_diag(m, Jdot, d, dd, ddd, h, hdot, V, w, Vdot, wdot)
+    diag = eom_diag(terms, V, w, Vdot, wdot)
     return Vdot, wdot, qd, diag
 
 
@@ -489,9 +498,8 @@ class MorphingEOM:
             M_t = _cross(self.thrust_point_b, F_t)
         else:
             F_t = M_t = self._zero3
-        Vdot, wdot, qd, dg = eom_kernel(
-            m, J, Jdot, d, dd, ddd, h, hdot, quat, V, w, F_a + F_t, M_a + M_t, g_b
-        )
+        terms = MassTerms(m, J, Jdot, d, dd, ddd, h, hdot)
+        Vdot, wdot, qd, dg = eom_kernel(terms, quat, V, w, F_a + F_t, M_a + M_t, g_b)
         ydot = np.empty_like(y)
         ydot[L.R] = C @ V
         ydot[L.quat] = qd

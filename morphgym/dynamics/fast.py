@@ -51,6 +51,8 @@ from morphgym.dynamics.records import (
     Environment,
     Limits,
     MassArrays,
+    MassChain,
+    MassTerms,
     Scratch,
     Segment,
     StepModel,
@@ -129,8 +131,8 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
         # body-level sums (docs/design.md section 9, item 3): the lumps' derivative
         # tables would cost ten times as much and a moving shape needs them anew at
         # every stage
-        body_mass_rates_moments_into(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot,
-                                     mscr)  # fmt: skip
+        chain = MassChain(parent, axis, hinge, gains)
+        body_mass_rates_moments_into(chain, bm, q, p, pdot, Jo, vec, Jdot, mscr)
         if model == 1:  # inertia_only: Jdot only (CM held at O, no h_rel terms)
             vec[:, :] = 0.0
         J = Jo
@@ -167,10 +169,8 @@ def rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot):
         loads[3, 2] += point_b[0] * F1 - point_b[1] * F0
     # g_b goes to the solve through ydot's V slot, overwritten right after
     ydot[7], ydot[8], ydot[9] = gb0, gb1, gb2
-    v0, v1, v2, e0, e1, e2 = eom_solve(
-        m_tot, J, Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], V, w, loads[2], loads[3],
-        ydot[7:10],
-    )  # fmt: skip
+    terms = MassTerms(m_tot, J, Jdot, vec[0], vec[1], vec[2], vec[3], vec[4])
+    v0, v1, v2, e0, e1, e2 = eom_solve(terms, V, w, loads[2], loads[3], ydot[7:10])
     for a in range(3):  # R_e dot = C_eb V_b
         ydot[a] = C[a, 0] * V[0] + C[a, 1] * V[1] + C[a, 2] * V[2]
     w0, w1, w2 = w[0], w[1], w[2]
@@ -198,10 +198,8 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
     ydot = np.empty_like(y)
     J = rhs_into(y, qc, thr, act, thrust, mass, aero, env, cache, ws, ydot).copy()
     pdot, vec, Jdot, C, x, loads, mscr, pscr, need = ws
-    diag = eom_diag(
-        mass[9], Jdot, vec[0], vec[1], vec[2], vec[3], vec[4], y[7:10], y[10:13], ydot[7:10],
-        ydot[10:13],
-    )  # fmt: skip
+    terms = MassTerms(mass[9], J, Jdot, vec[0], vec[1], vec[2], vec[3], vec[4])
+    diag = eom_diag(terms, y[7:10], y[10:13], ydot[7:10], ydot[10:13])
     return (ydot, pdot, loads[0].copy(), loads[1].copy(), J, Jdot, vec[0].copy(),
             vec[1].copy(), vec[2].copy(), vec[3].copy(), diag, C)  # fmt: skip
 
@@ -649,19 +647,14 @@ class FastPath:
         )  # fmt: skip
         model = {"full": 0, "inertia_only": 1, "rigid": 2}[cfg.model]
         self.mass = MassArrays(
-            mm._parent,
-            mm._axis,
-            mm._hinge,
-            mm._gains,
-            mm.X0,
-            mm.body,
-            mm.m,
+            *mm.chain,
+            *mm.lump_set,
             mm.coupled,
             0.0,
             float(mm.mass),
             sim.eom.J_ref.copy(),
             model,
-            body_moments(mm.X0, mm.body, mm.m, mm._parent.shape[0] + 1),
+            body_moments(mm.X0, mm.body, mm.m, mm.chain.parent.shape[0] + 1),
         )  # fmt: skip  (delta 0: analytic mass derivatives, in the RHS and the hard stops)
         self.env = Environment(
             np.array([0.0, 0.0, cfg.g]), cfg.wind_e, bool(cfg.gravity),

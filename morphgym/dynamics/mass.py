@@ -76,6 +76,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from morphgym.dynamics.records import LumpDerivatives, Lumps, MassChain
 from morphgym.geometry.kinematics import (
     body_poses,
     body_poses_into,
@@ -138,43 +139,42 @@ def _inertia_O(X, m, J):
 
 
 @njit(cache=True)
-def _pose_lumps(parent, axis, hinge, gains, q, X0, body, m, R, t, X, J):
-    """Lump positions X (L, 3) and inertia about O J (3, 3) at morph state q."""
-    body_poses(parent, axis, hinge, gains, q, R, t)
-    transform_points(X0, body, R, t, X)
-    _inertia_O(X, m, J)
+def _pose_lumps(chain, lumps, q, R, t, X, J):
+    """Lump positions X (L, 3) and inertia about O J (3, 3) at morph state q, the
+    bodies' poses into R (nb, 3, 3), t (nb, 3). chain: :class:`MassChain`, lumps:
+    :class:`Lumps`."""
+    body_poses(chain.parent, chain.axis, chain.hinge, chain.gains, q, R, t)
+    transform_points(lumps.X0, lumps.body, R, t, X)
+    _inertia_O(X, lumps.m, J)
 
 
 @njit(cache=True)
-def lumps_fd_derivatives(
-    parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
-):
+def lumps_fd_derivatives(chain, lumps, q, delta, coupled, out):
     """All of :func:`lumps_fd_derivatives_of` (every morph variable)."""
     need = np.ones(q.shape[0], dtype=np.uint8)
-    lumps_fd_derivatives_of(
-        parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo, dJ, HJ
-    )
+    lumps_fd_derivatives_of(chain, lumps, q, delta, coupled, need, out)
 
 
 @njit(cache=True)
-def lumps_fd_derivatives_of(
-    parent, axis, hinge, gains, X0, body, m, q, delta, coupled, need, X, dX, HX, Jo, dJ, HJ
-):
+def lumps_fd_derivatives_of(chain, lumps, q, delta, coupled, need, out):
     """Central-difference q-derivatives of the lump positions and of J (eqs. 25-29).
 
-    Inputs: joint-tree arrays (see :class:`~morphgym.geometry.kinematics.JointTree`),
-    X0 (L, 3) design-pose lumps, body (L,), m (L,), q (n,), delta (rad),
-    coupled (n, n) uint8: 0 where no rigid body depends on both q_j and q_k, so
-    the mixed derivative is exactly zero and its four poses are skipped;
-    need (n,) uint8: derivatives are computed for the variables with need = 1
-    only (and mixed ones for pairs of them); the others' entries are left as
-    they were (the compiled path asks only for the variables that move).
-    Outputs (filled): X (L, 3), dX (n, L, 3) = dr/dq_k, HX (n, n, L, 3) =
-    d2r/dq_j dq_k, Jo (3, 3), dJ (n, 3, 3), HJ (n, n, 3, 3).
+    Inputs: chain (:class:`~morphgym.dynamics.records.MassChain`, the joint tree),
+    lumps (:class:`~morphgym.dynamics.records.Lumps`: design-pose positions X0
+    (L, 3), body (L,), m (L,)), q (n,), delta (rad), coupled (n, n) uint8: 0 where
+    no rigid body depends on both q_j and q_k, so the mixed derivative is exactly
+    zero and its four poses are skipped; need (n,) uint8: derivatives are computed
+    for the variables with need = 1 only (and mixed ones for pairs of them); the
+    others' entries are left as they were (the compiled path asks only for the
+    variables that move).
+    Output out (:class:`~morphgym.dynamics.records.LumpDerivatives`, filled): X
+    (L, 3), dX (n, L, 3) = dr/dq_k, HX (n, n, L, 3) = d2r/dq_j dq_k, Jo (3, 3), dJ
+    (n, 3, 3), HJ (n, n, 3, 3).
     """
+    X, dX, HX, Jo, dJ, HJ = out
     n = q.shape[0]
-    L = X0.shape[0]
-    nb = parent.shape[0] + 1
+    L = lumps.X0.shape[0]
+    nb = chain.parent.shape[0] + 1
     R = np.empty((nb, 3, 3))
     t = np.empty((nb, 3))
     Xa = np.empty((L, 3))
@@ -186,7 +186,7 @@ def lumps_fd_derivatives_of(
     Jc = np.empty((3, 3))
     Jd = np.empty((3, 3))
     qq = q.copy()
-    _pose_lumps(parent, axis, hinge, gains, qq, X0, body, m, R, t, X, Jo)
+    _pose_lumps(chain, lumps, qq, R, t, X, Jo)
     inv2 = 1.0 / (2.0 * delta)
     invsq = 1.0 / (delta * delta)
     inv4sq = 0.25 * invsq
@@ -194,9 +194,9 @@ def lumps_fd_derivatives_of(
         if need[u] == 0:
             continue
         qq[u] = q[u] + delta
-        _pose_lumps(parent, axis, hinge, gains, qq, X0, body, m, R, t, Xa, Ja)
+        _pose_lumps(chain, lumps, qq, R, t, Xa, Ja)
         qq[u] = q[u] - delta
-        _pose_lumps(parent, axis, hinge, gains, qq, X0, body, m, R, t, Xb, Jb)
+        _pose_lumps(chain, lumps, qq, R, t, Xb, Jb)
         qq[u] = q[u]
         for i in range(L):
             for a in range(3):
@@ -222,13 +222,13 @@ def lumps_fd_derivatives_of(
                 continue
             qq[u] = q[u] + delta
             qq[v] = q[v] + delta
-            _pose_lumps(parent, axis, hinge, gains, qq, X0, body, m, R, t, Xa, Ja)
+            _pose_lumps(chain, lumps, qq, R, t, Xa, Ja)
             qq[v] = q[v] - delta
-            _pose_lumps(parent, axis, hinge, gains, qq, X0, body, m, R, t, Xb, Jb)
+            _pose_lumps(chain, lumps, qq, R, t, Xb, Jb)
             qq[u] = q[u] - delta
-            _pose_lumps(parent, axis, hinge, gains, qq, X0, body, m, R, t, Xd, Jd)
+            _pose_lumps(chain, lumps, qq, R, t, Xd, Jd)
             qq[v] = q[v] + delta
-            _pose_lumps(parent, axis, hinge, gains, qq, X0, body, m, R, t, Xc, Jc)
+            _pose_lumps(chain, lumps, qq, R, t, Xc, Jc)
             qq[u] = q[u]
             qq[v] = q[v]
             for i in range(L):
@@ -244,10 +244,12 @@ def lumps_fd_derivatives_of(
 
 
 @njit(cache=True)
-def _twist_jacobian(parent, axis, hinge, gains, X0, body, m, q, R, t, Om, c, X, Jo, dX, dJ):
-    """Exact lump Jacobian dX (n, L, 3) and dJ (n, 3, 3) from the joint-tree twists."""
-    _pose_lumps(parent, axis, hinge, gains, q, X0, body, m, R, t, X, Jo)
-    body_twists(parent, axis, hinge, gains, R, t, Om, c)
+def _twist_jacobian(chain, lumps, q, R, t, Om, c, X, Jo, dX, dJ):
+    """Exact lump Jacobian dX (n, L, 3) and dJ (n, 3, 3) from the joint-tree twists
+    (Om, c (nb, n, 3); R, t the poses), with X (L, 3) and Jo (3, 3) at q."""
+    _pose_lumps(chain, lumps, q, R, t, X, Jo)
+    body_twists(chain.parent, chain.axis, chain.hinge, chain.gains, R, t, Om, c)
+    body, m = lumps.body, lumps.m
     n = q.shape[0]
     for v in range(n):
         for a in range(3):
@@ -277,14 +279,14 @@ def _twist_jacobian(parent, axis, hinge, gains, X0, body, m, q, R, t, Om, c, X, 
 
 
 @njit(cache=True)
-def lumps_twist_derivatives(
-    parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
-):
+def lumps_twist_derivatives(chain, lumps, q, delta, coupled, out):
     """Like :func:`lumps_fd_derivatives` but with exact first derivatives (twists) and
-    the Hessian by central differences of the exact Jacobian (symmetrised)."""
+    the Hessian by central differences of the exact Jacobian (symmetrised); coupled
+    unused (kept so that the three modes share one signature)."""
+    X, dX, HX, Jo, dJ, HJ = out
     n = q.shape[0]
-    L = X0.shape[0]
-    nb = parent.shape[0] + 1
+    L = lumps.X0.shape[0]
+    nb = chain.parent.shape[0] + 1
     R = np.empty((nb, 3, 3))
     t = np.empty((nb, 3))
     Om = np.empty((nb, n, 3))
@@ -296,13 +298,13 @@ def lumps_twist_derivatives(
     dJa = np.empty((n, 3, 3))
     dJb = np.empty((n, 3, 3))
     qq = q.copy()
-    _twist_jacobian(parent, axis, hinge, gains, X0, body, m, qq, R, t, Om, c, X, Jo, dX, dJ)
+    _twist_jacobian(chain, lumps, qq, R, t, Om, c, X, Jo, dX, dJ)
     inv2 = 1.0 / (2.0 * delta)
     for u in range(n):
         qq[u] = q[u] + delta
-        _twist_jacobian(parent, axis, hinge, gains, X0, body, m, qq, R, t, Om, c, Xs, Js, dXa, dJa)
+        _twist_jacobian(chain, lumps, qq, R, t, Om, c, Xs, Js, dXa, dJa)
         qq[u] = q[u] - delta
-        _twist_jacobian(parent, axis, hinge, gains, X0, body, m, qq, R, t, Om, c, Xs, Js, dXb, dJb)
+        _twist_jacobian(chain, lumps, qq, R, t, Om, c, Xs, Js, dXb, dJb)
         qq[u] = q[u]
         for v in range(n):
             for i in range(L):
@@ -326,9 +328,7 @@ def lumps_twist_derivatives(
 
 
 @njit(cache=True)
-def lumps_analytic_derivatives_of(
-    parent, axis, hinge, gains, X0, body, m, q, coupled, need, X, dX, HX, Jo, dJ, HJ
-):
+def lumps_analytic_derivatives_of(chain, lumps, q, coupled, need, out):
     """Exact q-derivatives of the lump positions and of J from the joint-tree twists.
 
     Same arguments and outputs as :func:`lumps_fd_derivatives_of` (no step). Body k's
@@ -342,6 +342,9 @@ def lumps_analytic_derivatives_of(
     the chain rule of ``sum m (|r|^2 I - r r^T)``. One pose, no truncation error:
     only round-off (checked against central differences in tests/unit/test_mass.py).
     """
+    parent, axis, hinge, gains = chain
+    X0, body, m = lumps
+    X, dX, HX, Jo, dJ, HJ = out
     n = q.shape[0]
     nb = parent.shape[0] + 1
     R = np.empty((nb, 3, 3))
@@ -355,7 +358,7 @@ def lumps_analytic_derivatives_of(
     # dep[k, v]: body k moves with q_v; its lumps' other entries are exact zeros, written
     # without arithmetic (each variable drives a few parts of the gull wing's seven)
     dep = np.zeros((nb, n), dtype=np.uint8)
-    _pose_lumps(parent, axis, hinge, gains, q, X0, body, m, R, t, X, Jo)
+    _pose_lumps(chain, lumps, q, R, t, X, Jo)
     body_twists(parent, axis, hinge, gains, R, t, Om, c)
     for j in range(parent.shape[0]):
         p = parent[j]
@@ -490,15 +493,11 @@ def lumps_analytic_derivatives_of(
 
 
 @njit(cache=True)
-def lumps_analytic_derivatives(
-    parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
-):
+def lumps_analytic_derivatives(chain, lumps, q, delta, coupled, out):
     """All of :func:`lumps_analytic_derivatives_of` (every morph variable; delta unused,
     kept so that the three modes share one signature)."""
     need = np.ones(q.shape[0], dtype=np.uint8)
-    lumps_analytic_derivatives_of(
-        parent, axis, hinge, gains, X0, body, m, q, coupled, need, X, dX, HX, Jo, dJ, HJ
-    )
+    lumps_analytic_derivatives_of(chain, lumps, q, coupled, need, out)
 
 
 @njit(cache=True)
@@ -565,7 +564,7 @@ def lumps_rates(X, dX, HX, dJ, m, p, pdot, V, A, vec, Jdot):
 
 
 @njit(cache=True)
-def body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, vec, Jdot):
+def body_mass_rates(chain, lumps, q, p, pdot, X, Jo, vec, Jdot):
     """Eqs. 24, 26-27, 29-31 summed body by body: the outputs of
     :func:`lumps_analytic_derivatives_of` followed by :func:`lumps_rates`, exactly
     (up to round-off), at a cost that grows with the bodies, not with lumps x
@@ -588,17 +587,20 @@ def body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, 
     ``h_rel = sum J W + S x c``, ``hdot_rel = sum J A + (E W) x W + S x (W x c + a)``
     and ``Edot = Y + Y^T`` with ``Y = [W]x E + c S^T``.
 
-    Fills X (L, 3) lump positions, Jo (3, 3) the inertia about O, vec (5, 3) rows
-    d = r_cm, dd, ddd, h_rel, hdot_rel and Jdot (3, 3), as :func:`lumps_rates`.
+    chain: :class:`~morphgym.dynamics.records.MassChain`, lumps:
+    :class:`~morphgym.dynamics.records.Lumps`. Fills X (L, 3) lump positions, Jo
+    (3, 3) the inertia about O, vec (5, 3) rows d = r_cm, dd, ddd, h_rel, hdot_rel
+    and Jdot (3, 3), as :func:`lumps_rates`.
     """
-    nb = parent.shape[0] + 1
+    X0, body, m = lumps
+    nb = chain.parent.shape[0] + 1
     R = np.empty((nb, 3, 3))
     t = np.empty((nb, 3))
     # per body: rows 0 W, 1 c, 2 A, 3 a (fields), 4 S (first moment); E (second moment)
     B = np.zeros((nb, 5, 3))
     E = np.zeros((nb, 3, 3))
     Mb = np.zeros(nb)
-    body_poses(parent, axis, hinge, gains, q, R, t)
+    body_poses(chain.parent, chain.axis, chain.hinge, chain.gains, q, R, t)
     transform_points(X0, body, R, t, X)
     for i in range(X0.shape[0]):
         k = body[i]
@@ -618,7 +620,7 @@ def body_mass_rates(parent, axis, hinge, gains, X0, body, m, q, p, pdot, X, Jo, 
         E[k, 1, 0] = E[k, 0, 1]
         E[k, 2, 0] = E[k, 0, 2]
         E[k, 2, 1] = E[k, 1, 2]
-    _body_rates_core(parent, axis, hinge, gains, R, t, Mb, B, E, p, pdot, Jo, vec, Jdot)
+    _body_rates_core(chain, R, t, Mb, B, E, p, pdot, Jo, vec, Jdot)
 
 
 @njit(cache=True)
@@ -643,14 +645,14 @@ def body_moments(X0, body, m, nb):
 
 
 @njit(cache=True)
-def body_mass_rates_moments(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot):
+def body_mass_rates_moments(chain, bm, q, p, pdot, Jo, vec, Jdot):
     """:func:`body_mass_rates` from the bodies' design-pose moments bm =
     :func:`body_moments` (the compiled path's form): body k at pose (R_k, t_k) has
     ``S = R S0 + M t`` and ``E = R E0 R^T + u t^T + t u^T + M t t^T`` with
     ``u = R S0``, the lump sums of the moved lumps up to round-off, without moving
     them. Fills Jo, vec (5, 3) and Jdot as :func:`body_mass_rates`."""
-    scr = np.empty((mass_scratch_rows(parent.shape[0] + 1), 3))
-    body_mass_rates_moments_into(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot, scr)
+    scr = np.empty((mass_scratch_rows(chain.parent.shape[0] + 1), 3))
+    body_mass_rates_moments_into(chain, bm, q, p, pdot, Jo, vec, Jdot, scr)
 
 
 @njit(cache=True)
@@ -662,19 +664,18 @@ def mass_scratch_rows(nb):
 
 
 @njit(cache=True)
-def body_mass_rates_moments_into(parent, axis, hinge, gains, bm, q, p, pdot, Jo, vec, Jdot,
-                                 scr):  # fmt: skip
+def body_mass_rates_moments_into(chain, bm, q, p, pdot, Jo, vec, Jdot, scr):
     """:func:`body_mass_rates_moments` with its scratch scr (:func:`mass_scratch_rows`,
     3) passed in: no heap allocation (it runs at every RK4 stage)."""
     M, S0, E0 = bm
-    nb = parent.shape[0] + 1
+    nb = chain.parent.shape[0] + 1
     R = scr[: 3 * nb].reshape((nb, 3, 3))
     E = scr[3 * nb : 6 * nb].reshape((nb, 3, 3))
     t = scr[6 * nb : 7 * nb]
     B = scr[7 * nb : 12 * nb].reshape((nb, 5, 3))
     Rot = scr[12 * nb : 12 * nb + 3]
     B[:, :, :] = 0.0
-    body_poses_into(parent, axis, hinge, gains, q, R, t, Rot)
+    body_poses_into(chain.parent, chain.axis, chain.hinge, chain.gains, q, R, t, Rot)
     for k in range(nb):
         Mk = M[k]
         t0, t1, t2 = t[k, 0], t[k, 1], t[k, 2]
@@ -696,13 +697,15 @@ def body_mass_rates_moments_into(parent, axis, hinge, gains, bm, q, p, pdot, Jo,
                      + tt[a] * u[c] + Mk * tt[a] * tt[c])  # fmt: skip
                 E[k, a, c] = v
                 E[k, c, a] = v
-    _body_rates_core(parent, axis, hinge, gains, R, t, M, B, E, p, pdot, Jo, vec, Jdot)
+    _body_rates_core(chain, R, t, M, B, E, p, pdot, Jo, vec, Jdot)
 
 
 @njit(cache=True)
-def _body_rates_core(parent, axis, hinge, gains, R, t, Mb, B, E, p, pdot, Jo, vec, Jdot):
-    """The joint and body passes of :func:`body_mass_rates` from the bodies' poses
-    (R, t), masses Mb and moments (B[:, 4] = S, E symmetric) about O."""
+def _body_rates_core(chain, R, t, Mb, B, E, p, pdot, Jo, vec, Jdot):
+    """The joint and body passes of :func:`body_mass_rates` along chain
+    (:class:`~morphgym.dynamics.records.MassChain`) from the bodies' poses (R, t),
+    masses Mb and moments (B[:, 4] = S, E symmetric) about O."""
+    parent, axis, hinge, gains = chain
     nb = parent.shape[0] + 1
     n = p.shape[0]
     for j in range(parent.shape[0]):
@@ -819,15 +822,17 @@ def _all_finite(x):
 
 
 @njit(cache=True)
-def mass_state_kernel(parent, axis, hinge, gains, X0, body, m, q, p, pdot, kind, delta, coupled):
+def mass_state_kernel(chain, lumps, q, p, pdot, kind, delta, coupled):
     """Fused :meth:`MassModel.evaluate`: derivatives then rates, one compiled call.
-    kind: index into MODES (0 fd, 1 twist, 2 analytic).
+    chain, lumps: :class:`~morphgym.dynamics.records.MassChain`,
+    :class:`~morphgym.dynamics.records.Lumps`; kind: index into MODES (0 fd, 1 twist,
+    2 analytic); delta, coupled as in :func:`lumps_fd_derivatives_of`.
 
     Returns (status, X, V, A, J, Jdot, vec); status 0 = ok, 1/2/3 = q/p/pdot not
     finite (outputs then undefined). ``vec`` rows as in :func:`lumps_rates`.
     """
     n = q.shape[0]
-    L = X0.shape[0]
+    L = lumps.X0.shape[0]
     X = np.empty((L, 3))
     V = np.empty((L, 3))
     A = np.empty((L, 3))
@@ -844,19 +849,14 @@ def mass_state_kernel(parent, axis, hinge, gains, X0, body, m, q, p, pdot, kind,
     HX = np.empty((n, n, L, 3))
     dJ = np.empty((n, 3, 3))
     HJ = np.empty((n, n, 3, 3))
+    out = LumpDerivatives(X, dX, HX, Jo, dJ, HJ)
     if kind == 1:
-        lumps_twist_derivatives(
-            parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
-        )
+        lumps_twist_derivatives(chain, lumps, q, delta, coupled, out)
     elif kind == 2:
-        lumps_analytic_derivatives(
-            parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
-        )
+        lumps_analytic_derivatives(chain, lumps, q, delta, coupled, out)
     else:
-        lumps_fd_derivatives(
-            parent, axis, hinge, gains, X0, body, m, q, delta, coupled, X, dX, HX, Jo, dJ, HJ
-        )
-    lumps_rates(X, dX, HX, dJ, m, p, pdot, V, A, vec, Jdot)
+        lumps_fd_derivatives(chain, lumps, q, delta, coupled, out)
+    lumps_rates(X, dX, HX, dJ, lumps.m, p, pdot, V, A, vec, Jdot)
     return 0, X, V, A, Jo, Jdot, vec
 
 
@@ -928,6 +928,9 @@ class MassModel:
     Attributes:
         X0: (L, 3) design-pose (q = 0) lump positions, m, L = 6 per mass part.
         m: (L,) lump masses, kg. body: (L,) int rigid-body index of each lump.
+        lump_set: the three as a :class:`~morphgym.dynamics.records.Lumps` record.
+        chain: the joint tree, a :class:`~morphgym.dynamics.records.MassChain`.
+        coupled: (n, n) uint8, 0 where no rigid body moves with both q_j and q_k.
         part: (L,) int index into ``aircraft.masses``. mass: total mass, kg.
         n_morph: number of morph variables n.
     """
@@ -939,12 +942,7 @@ class MassModel:
         self.mode = _check_mode(mode)
         self.delta = _check_delta(delta, self.mode)
         tree = aircraft.joint_tree()
-        self._parent, self._axis, self._hinge, self._gains = (
-            tree.parent,
-            tree.axis,
-            tree.hinge,
-            tree.gains,
-        )
+        self.chain = MassChain(tree.parent, tree.axis, tree.hinge, tree.gains)
         X0, m, body, part = [], [], [], []
         for i, mp in enumerate(aircraft.masses):
             Xl, ml = part_lumps(mp.mass, mp.cm_b, mp.inertia_b)
@@ -956,13 +954,14 @@ class MassModel:
         self.m = np.ascontiguousarray(np.concatenate(m))
         self.body = np.asarray(body, dtype=np.int64)
         self.part = np.asarray(part, dtype=np.int64)
+        self.lump_set = Lumps(self.X0, self.body, self.m)
         self.mass = float(sum(mp.mass for mp in aircraft.masses))
         self.n_morph = aircraft.n_morph
         self.n_lumps = self.X0.shape[0]
-        nb = self._parent.shape[0] + 1
+        nb = self.chain.parent.shape[0] + 1
         dep = np.zeros((nb, self.n_morph), dtype=bool)  # body k moves with q_v
-        for j, pj in enumerate(self._parent):  # parent-first order
-            dep[j + 1] = dep[pj] | (self._gains[j] != 0.0)
+        for j, pj in enumerate(self.chain.parent):  # parent-first order
+            dep[j + 1] = dep[pj] | (self.chain.gains[j] != 0.0)
         self.coupled = np.ascontiguousarray(
             (dep.T.astype(np.int64) @ dep.astype(np.int64)) > 0, dtype=np.uint8
         )
@@ -990,10 +989,7 @@ class MassModel:
         q = self._vec("q", q)
         X = np.empty_like(self.X0)
         J = np.empty((3, 3))
-        _pose_lumps(
-            self._parent, self._axis, self._hinge, self._gains, q, self.X0, self.body, self.m,
-            self._R, self._t, X, J,
-        )  # fmt: skip
+        _pose_lumps(self.chain, self.lump_set, q, self._R, self._t, X, J)
         return X
 
     def mass_properties(self, q) -> tuple[np.ndarray, np.ndarray]:
@@ -1021,10 +1017,8 @@ class MassModel:
         kern = (lumps_fd_derivatives, lumps_twist_derivatives, lumps_analytic_derivatives)[
             MODES.index(mode)
         ]
-        kern(
-            self._parent, self._axis, self._hinge, self._gains, self.X0, self.body, self.m, q,
-            delta, self.coupled, X, dX, HX, Jo, dJ, HJ,
-        )  # fmt: skip
+        kern(self.chain, self.lump_set, q, delta, self.coupled,
+             LumpDerivatives(X, dX, HX, Jo, dJ, HJ))  # fmt: skip
         return X, dX, HX, Jo, dJ, HJ
 
     def derivatives(self, q, mode: str | None = None, delta: float | None = None):
@@ -1059,9 +1053,8 @@ class MassModel:
         p = self._arr("p", p)
         pdot = self._arr("pdot", pdot)
         status, X, V, A, Jo, Jdot, vec = mass_state_kernel(
-            self._parent, self._axis, self._hinge, self._gains, self.X0, self.body, self.m,
-            q, p, pdot, kind, delta, self.coupled,
-        )  # fmt: skip
+            self.chain, self.lump_set, q, p, pdot, kind, delta, self.coupled
+        )
         if status:
             name, x = (("q", q), ("p", p), ("pdot", pdot))[status - 1]
             raise ValueError(f"{name}={x.tolist()}: not finite; allowed: finite numbers")

@@ -1,11 +1,12 @@
-"""The compiled control step's model and scratch as named records.
+"""The mass model's, the EOM's and the compiled control step's arrays as named records.
 
 Each record is a :class:`typing.NamedTuple` of flat arrays and scalars: numba
 compiles a kernel that takes them once per layout and caches it on disk (kernels
-taking jitclass objects would not cache). The Simulator's compiled path
-(:class:`morphgym.dynamics.fast.FastPath`) builds them once; every kernel of the
-step reads them by name. Units SI, frame suffixes as in docs/design.md (``_b``
-body axes, ``_e`` earth axes).
+taking jitclass objects would not cache). The mass model
+(:class:`morphgym.dynamics.mass.MassModel`: :class:`MassChain`, :class:`Lumps`) and
+the Simulator's compiled path (:class:`morphgym.dynamics.fast.FastPath`) build them
+once; every kernel reads them by name. Units SI, frame suffixes as in
+docs/design.md (``_b`` body axes, ``_e`` earth axes).
 """
 
 from __future__ import annotations
@@ -35,10 +36,61 @@ class Thrust(NamedTuple):
     point_b: np.ndarray  # (3,) m, application point
 
 
+class MassChain(NamedTuple):
+    """The joint tree that carries the mass lumps (the arrays of
+    :class:`~morphgym.geometry.kinematics.JointTree`): joint j turns body j + 1 on
+    body ``parent[j]`` about its hinge by the angle ``sum_v gains[j, v] q_v``. Body
+    axes at q = 0; body 0 is the fuselage."""
+
+    parent: np.ndarray  # (nj,) int64, each joint's parent body (parent-first order)
+    axis: np.ndarray  # (nj, 3) unit hinge axes
+    hinge: np.ndarray  # (nj, 3) m, hinge points
+    gains: np.ndarray  # (nj, n) rad/rad, joint angle per morph variable
+
+
+class Lumps(NamedTuple):
+    """The point-mass lumps of the mass parts (six per part,
+    :func:`morphgym.dynamics.mass.part_lumps`; eqs. 23-24 as lump sums)."""
+
+    X0: np.ndarray  # (L, 3) m, lump positions at the design pose q = 0
+    body: np.ndarray  # (L,) int64, the rigid body each lump rides on
+    m: np.ndarray  # (L,) kg, lump masses
+
+
+class LumpDerivatives(NamedTuple):
+    """The lump positions and the inertia about O at a shape q with their
+    q-derivatives (eqs. 24-25, 28-29), filled by the derivative kernels of
+    :mod:`morphgym.dynamics.mass`. Body axes; n morph variables, L lumps."""
+
+    X: np.ndarray  # (L, 3) m, lump positions r_l
+    dX: np.ndarray  # (n, L, 3) m/rad, dr_l/dq_k (eq. 25)
+    HX: np.ndarray  # (n, n, L, 3) m/rad^2, d2 r_l / dq_j dq_k (the paper's [H_l], eq. 28)
+    Jo: np.ndarray  # (3, 3) kg m^2, J about O (eq. 24)
+    dJ: np.ndarray  # (n, 3, 3) kg m^2/rad, dJ/dq_k (eq. 29)
+    HJ: np.ndarray  # (n, n, 3, 3) kg m^2/rad^2, d2 J / dq_j dq_k
+
+
+class MassTerms(NamedTuple):
+    """The mass side of the EOM's coupled 6x6 system (docs/design.md section 6;
+    :mod:`morphgym.dynamics.eom`) at one (q, p, pdot): those of the model variant
+    (inertia_only: d .. hdot zero; rigid: J the reference inertia, Jdot zero too).
+    Body axes, about O."""
+
+    m: float  # kg, total mass
+    J: np.ndarray  # (3, 3) kg m^2, inertia about O (eq. 24)
+    Jdot: np.ndarray  # (3, 3) kg m^2/s, body-frame dJ/dt (eq. 29)
+    d: np.ndarray  # (3,) m, r_cm: the CM's offset from O (eq. 23)
+    dd: np.ndarray  # (3,) m/s, body-frame d/dt of r_cm (eq. 26)
+    ddd: np.ndarray  # (3,) m/s^2, body-frame d2/dt2 of r_cm (eq. 27)
+    h: np.ndarray  # (3,) kg m^2/s, h_rel = sum m_l r_l x v'_l (eq. 30 without omega x)
+    hdot: np.ndarray  # (3,) kg m^2/s^2, hdot_rel = sum m_l r_l x a'_l (eq. 31)
+
+
 class MassArrays(NamedTuple):
     """The mass model (eqs. 25-31) as flat arrays; the layout of
     :func:`morphgym.dynamics.actuators.hard_stops` (its first 12 fields) plus the
-    body moments of :func:`morphgym.dynamics.mass.body_moments`."""
+    body moments of :func:`morphgym.dynamics.mass.body_moments`. Its first four
+    fields are a :class:`MassChain`'s, the next three a :class:`Lumps`'s."""
 
     parent: np.ndarray  # (nj,) int64 joint tree
     axis: np.ndarray  # (nj, 3)

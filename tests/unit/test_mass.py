@@ -425,19 +425,17 @@ def _body_rates(mm, q, p, pdot):
 
     X = np.empty_like(mm.X0)
     Jo, vec, Jdot = np.empty((3, 3)), np.empty((5, 3)), np.empty((3, 3))
-    body_mass_rates(mm._parent, mm._axis, mm._hinge, mm._gains, mm.X0, mm.body, mm.m,
-                    np.asarray(q, float), np.asarray(p, float), np.asarray(pdot, float), X, Jo,
-                    vec, Jdot)  # fmt: skip
+    body_mass_rates(mm.chain, mm.lump_set, np.asarray(q, float), np.asarray(p, float),
+                    np.asarray(pdot, float), X, Jo, vec, Jdot)  # fmt: skip
     return X, Jo, vec, Jdot
 
 
 def _body_rates_moments(mm, q, p, pdot):
     from morphgym.dynamics.mass import body_mass_rates_moments, body_moments
 
-    bm = body_moments(mm.X0, mm.body, mm.m, mm._parent.shape[0] + 1)
+    bm = body_moments(mm.X0, mm.body, mm.m, mm.chain.parent.shape[0] + 1)
     Jo, vec, Jdot = np.empty((3, 3)), np.empty((5, 3)), np.empty((3, 3))
-    body_mass_rates_moments(mm._parent, mm._axis, mm._hinge, mm._gains, bm,
-                            np.asarray(q, float), np.asarray(p, float),
+    body_mass_rates_moments(mm.chain, bm, np.asarray(q, float), np.asarray(p, float),
                             np.asarray(pdot, float), Jo, vec, Jdot)  # fmt: skip
     return Jo, vec, Jdot
 

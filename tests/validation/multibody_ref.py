@@ -111,7 +111,7 @@ accelerations rather than velocities; both methods must agree.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -204,6 +204,46 @@ class Pose:
     e: np.ndarray
     s: np.ndarray
     rho: np.ndarray
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Where a free-floating run starts (:func:`run_reference`).
+
+    q: morph positions (rad; an array in the morph order, or for :func:`run_reference`
+    a dict {name: rad} whose missing names take the reference shape). p: morph rates
+    (rad/s; None: 0). quat: attitude, scalar first, body -> earth. omega_b, V_b: root
+    angular velocity (rad/s) and velocity of O (m/s), body axes; with the shape and
+    rates they fix the conserved P0, H0. R_e: earth position of O (m).
+    """
+
+    q: object
+    p: object = None
+    quat: object = (1.0, 0.0, 0.0, 0.0)
+    omega_b: object = (0.0, 0.0, 0.0)
+    V_b: object = (0.0, 0.0, 0.0)
+    R_e: object = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a free-floating run integrates and reports (:func:`run_reference`).
+
+    t_eval: output times (default 0, dt_out, ..., <= t_end; s). method: "momentum"
+    (momentum map) or "newton_euler". rtol, atol, max_step: solve_ivp (DOP853).
+    stops: plastic hard stops at the limits (momentum method; module docstring).
+    breaks: with stops, times where the command may jump (the integration restarts
+    there instead of stepping through the discontinuity).
+    """
+
+    t_eval: object = None
+    dt_out: float = 0.01
+    method: str = "momentum"
+    rtol: float = 1e-12
+    atol: float = 1e-12
+    max_step: float = np.inf
+    stops: bool = False
+    breaks: object = None
 
 
 class MultibodyRef:
@@ -495,32 +535,24 @@ class MultibodyRef:
         self,
         command_fn: Callable,
         t_end: float,
-        q0,
-        quat0=(1.0, 0.0, 0.0, 0.0),
-        omega0_b=(0.0, 0.0, 0.0),
-        V0_b=(0.0, 0.0, 0.0),
-        *,
-        p0=None,
-        R0_e=(0.0, 0.0, 0.0),
-        t_eval=None,
-        dt_out: float = 0.01,
-        method: str = "momentum",
-        rtol: float = 1e-12,
-        atol: float = 1e-12,
-        max_step: float = np.inf,
-        stops: bool = False,
-        breaks=None,
+        init: InitialState,
+        opts: RunOptions | None = None,
     ) -> dict:
-        """Free-floating simulation with actuator-driven morphing; see :func:`run_reference`."""
+        """Free-floating simulation with actuator-driven morphing from ``init`` (q an
+        array) with ``opts``; see :func:`run_reference`."""
         n = self.n
-        q0 = np.asarray(q0, dtype=float).reshape(n)
-        p0 = np.zeros(n) if p0 is None else np.asarray(p0, dtype=float).reshape(n)
-        quat0 = np.asarray(quat0, dtype=float)
+        opts = RunOptions() if opts is None else opts
+        t_eval, dt_out, method = opts.t_eval, opts.dt_out, opts.method
+        rtol, atol, max_step = opts.rtol, opts.atol, opts.max_step
+        stops, breaks = opts.stops, opts.breaks
+        q0 = np.asarray(init.q, dtype=float).reshape(n)
+        p0 = np.zeros(n) if init.p is None else np.asarray(init.p, dtype=float).reshape(n)
+        quat0 = np.asarray(init.quat, dtype=float)
         quat0 = quat0 / np.linalg.norm(quat0)
-        R0_e = np.asarray(R0_e, dtype=float)
+        R0_e = np.asarray(init.R_e, dtype=float)
         C0 = dcm_from_quat(quat0)
-        V0_e = C0 @ np.asarray(V0_b, dtype=float)
-        omega0_b = np.asarray(omega0_b, dtype=float)
+        V0_e = C0 @ np.asarray(init.V_b, dtype=float)
+        omega0_b = np.asarray(init.omega_b, dtype=float)
         P0, H0 = self.momentum_e(quat0, R0_e, V0_e, omega0_b, q0, p0)
         if t_eval is None:
             m = int(round(t_end / dt_out))
@@ -739,20 +771,8 @@ def run_reference(
     aircraft,
     command_fn: Callable,
     t_end: float,
-    q0,
-    quat0=(1.0, 0.0, 0.0, 0.0),
-    omega0_b=(0.0, 0.0, 0.0),
-    V0_b=(0.0, 0.0, 0.0),
-    *,
-    p0=None,
-    R0_e=(0.0, 0.0, 0.0),
-    t_eval=None,
-    dt_out: float = 0.01,
-    method: str = "momentum",
-    rtol: float = 1e-12,
-    atol: float = 1e-12,
-    stops: bool = False,
-    breaks=None,
+    init: InitialState,
+    opts: RunOptions | None = None,
 ) -> dict:
     """Free-floating (no aero, gravity or thrust) reference run of a morphing aircraft.
 
@@ -762,18 +782,11 @@ def run_reference(
         command_fn: t -> commands q_c, an array in the aircraft's morph order or a
             dict {name: rad} (missing names are commanded to their q0 value);
             clipped to each variable's [lower, upper].
-        t_end: final time, s. q0: initial morph positions (array or dict; a dict
-            fills missing names with 0). p0: initial morph rates (default 0).
-        quat0: initial attitude, scalar first, body -> earth.
-        omega0_b, V0_b: initial root angular velocity and velocity of O, body axes;
-            with the initial shape and rates they fix the conserved P0, H0.
-        R0_e: initial earth position of O.
-        t_eval: output times (default 0, dt_out, ..., <= t_end).
-        method: "momentum" (momentum map, default) or "newton_euler".
-        rtol, atol: solve_ivp (DOP853) tolerances.
-        stops: plastic hard stops at the limits (momentum method; module docstring).
-        breaks: with stops, times where command_fn may jump (the integration restarts
-            there instead of stepping through the discontinuity).
+        t_end: final time, s.
+        init: the :class:`InitialState` (q, p, quat, omega_b, V_b, R_e); a dict q
+            fills its missing names from the reference shape.
+        opts: the :class:`RunOptions` (t_eval, dt_out, method, rtol, atol, max_step,
+            stops, breaks); None: the defaults.
 
     Returns:
         dict with arrays over the output times: t (nt,), quat (nt, 4), q, p (nt, n),
@@ -783,25 +796,9 @@ def run_reference(
         plus P0_e, H0_e (the conserved values) and nfev.
     """
     ref = aircraft if isinstance(aircraft, MultibodyRef) else MultibodyRef.from_aircraft(aircraft)
-    if isinstance(q0, Mapping):
+    if isinstance(init.q, Mapping):
         qq = ref.reference.copy()
-        for key, val in q0.items():
+        for key, val in init.q.items():
             qq[ref.morph_names.index(key)] = float(val)
-        q0 = qq
-    return ref.simulate(
-        command_fn,
-        t_end,
-        q0,
-        quat0,
-        omega0_b,
-        V0_b,
-        p0=p0,
-        R0_e=R0_e,
-        t_eval=t_eval,
-        dt_out=dt_out,
-        method=method,
-        rtol=rtol,
-        atol=atol,
-        stops=stops,
-        breaks=breaks,
-    )
+        init = replace(init, q=qq)
+    return ref.simulate(command_fn, t_end, init, opts)

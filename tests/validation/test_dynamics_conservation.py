@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 import pytest
-from multibody_ref import MultibodyRef, run_reference
+from multibody_ref import InitialState, MultibodyRef, RunOptions, run_reference
 
 import morphgym
 from morphgym.dynamics.eom import quat_to_dcm
@@ -274,16 +274,8 @@ def _compare(ac, sim, cmd, morph, t_end, dt_out=0.05, **ic):
     s0 = State.rest(ac, morph=morph, **{k: np.asarray(v, float) for k, v in ic.items()})
     h = sim.run(s0, cmd, t_end=t_end, dt_out=dt_out)
     assert h.status == "ok", h.reason
-    r = run_reference(
-        ac,
-        cmd,
-        t_end,
-        s0.q,
-        quat0=s0.quat_eb,
-        omega0_b=s0.omega_b,
-        V0_b=s0.V_b,
-        dt_out=dt_out,
-    )
+    init = InitialState(s0.q, quat=s0.quat_eb, omega_b=s0.omega_b, V_b=s0.V_b)
+    r = run_reference(ac, cmd, t_end, init, RunOptions(dt_out=dt_out))
     assert np.allclose(h.t, r["t"], atol=1e-12, rtol=0)
     ang = np.array([quat_angle(a, b) for a, b in zip(h.quat_eb, r["quat"], strict=True)])
     return h, r, ang

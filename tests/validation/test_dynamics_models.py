@@ -25,6 +25,7 @@ from scipy.integrate import solve_ivp
 
 import morphgym
 from morphgym.dynamics.eom import G0, quat_to_dcm
+from morphgym.dynamics.records import MassTerms
 from morphgym.sim import Simulator, State
 
 MODELS = ("full", "inertia_only", "rigid")
@@ -169,8 +170,10 @@ def variant_eval(ac):
     return out, st, q_cmd
 
 
-def solve_6x6(m, J, Jdot, d, dd, ddd, h, hdot, V, w, F, tau, g_b):
-    """docs/design.md section 6, written out: returns (Vdot, wdot)."""
+def solve_6x6(terms, V, w, F, tau, g_b):
+    """docs/design.md section 6, written out (terms: the mass side, a MassTerms, as
+    eom_solve takes it): returns (Vdot, wdot)."""
+    m, J, Jdot, d, dd, ddd, h, hdot = terms
     A = np.zeros((6, 6))
     A[:3, :3] = m * np.eye(3)
     A[:3, 3:] = -m * skew(d)
@@ -264,7 +267,8 @@ def test_inertia_only_terms(ac, variant_eval):
     F, tau = _loads(ac, dg)
     g_b = quat_to_dcm(st.quat_eb).T @ np.array([0.0, 0.0, G0])
     z = np.zeros(3)
-    Vd, wd = solve_6x6(m, dg["J"], dg["Jdot"], z, z, z, z, z, st.V_b, st.omega_b, F, tau, g_b)
+    terms = MassTerms(m, dg["J"], dg["Jdot"], z, z, z, z, z)
+    Vd, wd = solve_6x6(terms, st.V_b, st.omega_b, F, tau, g_b)
     _close(ydot[L.V], Vd, "inertia_only Vdot")
     _close(ydot[L.w], wd, "inertia_only wdot")
 
@@ -286,9 +290,9 @@ def test_full_minus_inertia_only_is_the_dropped_terms(ac, variant_eval):
     w, V = st.omega_b, st.V_b
     d, dd, ddd, h = dg["r_cm"], dg["r_cm_dot"], dg["r_cm_ddot"], dg["h_rel"]
     hdot = -dg["M4"]
-    Vf, wf = solve_6x6(m, dg["J"], dg["Jdot"], d, dd, ddd, h, hdot, V, w, F, tau, g_b)
+    Vf, wf = solve_6x6(MassTerms(m, dg["J"], dg["Jdot"], d, dd, ddd, h, hdot), V, w, F, tau, g_b)
     z = np.zeros(3)
-    Vi, wi = solve_6x6(m, dg["J"], dg["Jdot"], z, z, z, z, z, V, w, F, tau, g_b)
+    Vi, wi = solve_6x6(MassTerms(m, dg["J"], dg["Jdot"], z, z, z, z, z), V, w, F, tau, g_b)
     _close(yf[L.V], Vf, "full Vdot")
     _close(yf[L.w], wf, "full wdot")
     _close(yf[L.V] - yi[L.V], Vf - Vi, "full - inertia_only Vdot")

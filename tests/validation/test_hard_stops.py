@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 import pytest
-from multibody_ref import MultibodyRef, run_reference
+from multibody_ref import InitialState, MultibodyRef, RunOptions, run_reference
 
 import morphgym
 from morphgym.dynamics.actuators import hard_stops, variant_momenta
@@ -104,10 +104,10 @@ def reference(ac, case, path, cmd, T, **ic):
     key = (case, path == "rkm")
     if key not in _REFS:
         s0 = State.rest(ac, **ic)
-        _REFS[key] = run_reference(
-            ac, cmd, T, s0.q, omega0_b=s0.omega_b, V0_b=s0.V_b, dt_out=DT_OUT, stops=True,
-            breaks=breaks(path, T), rtol=1e-10, atol=1e-12,
-        )  # fmt: skip
+        init = InitialState(s0.q, omega_b=s0.omega_b, V_b=s0.V_b)
+        opts = RunOptions(dt_out=DT_OUT, stops=True, breaks=breaks(path, T), rtol=1e-10,
+                          atol=1e-12)  # fmt: skip
+        _REFS[key] = run_reference(ac, cmd, T, init, opts)
     return _REFS[key]
 
 

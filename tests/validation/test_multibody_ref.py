@@ -12,7 +12,9 @@ import math
 import numpy as np
 import pytest
 from multibody_ref import (
+    InitialState,
     MultibodyRef,
+    RunOptions,
     dcm_from_quat,
     euler_321,
     rodrigues,
@@ -111,7 +113,7 @@ def test_no_motion_attitude_constant(ac, ref):
     q0 = q_reference(ref)
     quat0 = np.array([0.9, 0.1, -0.2, 0.3])
     quat0 /= np.linalg.norm(quat0)
-    r = run_reference(ac, lambda t: q0, 1.0, q0, quat0=quat0, dt_out=0.1)
+    r = run_reference(ac, lambda t: q0, 1.0, InitialState(q0, quat=quat0), RunOptions(dt_out=0.1))
     assert np.abs(r["quat"] - quat0).max() < 1e-12
     assert np.abs(r["omega_b"]).max() < 1e-12 and np.abs(r["V_b"]).max() < 1e-12
     assert np.abs(r["q"] - q0).max() < 1e-12
@@ -146,7 +148,7 @@ def loop_run(ac, ref):
         q[iR] = q0[iR] - a * np.sin(ph)
         return q
 
-    return q0, run_reference(ac, cmd, CYCLE_END, q0, dt_out=0.01)
+    return q0, run_reference(ac, cmd, CYCLE_END, InitialState(q0), RunOptions(dt_out=0.01))
 
 
 def test_single_variable_cycle_has_no_net_rotation(ac, ref):
@@ -162,7 +164,7 @@ def test_single_variable_cycle_has_no_net_rotation(ac, ref):
         q[iL] = q0[iL] * (1.0 - np.sin(np.pi * smoothstep(t, CYCLE_T)) ** 2)
         return q
 
-    r = run_reference(ac, cmd, CYCLE_END, q0, dt_out=0.01)
+    r = run_reference(ac, cmd, CYCLE_END, InitialState(q0), RunOptions(dt_out=0.01))
     _check_rest_to_rest(r, q0)
     e = r["euler"]
     imax = np.argmax(np.abs(e[:, 0]))
@@ -220,7 +222,7 @@ def test_antisymmetric_cycle_rolls_body(ac, ref):
         return q
 
     q0 = np.zeros(ref.n)
-    r = run_reference(ac, cmd, 2.0 * CYCLE_T + 1.0, q0, dt_out=0.01)
+    r = run_reference(ac, cmd, 2.0 * CYCLE_T + 1.0, InitialState(q0), RunOptions(dt_out=0.01))
     _check_rest_to_rest(r, q0)
     assert np.allclose(r["q"][:, iL], -r["q"][:, iR], atol=1e-12)
     om, pR = r["omega_b"], r["p"][:, iR]
@@ -275,7 +277,8 @@ def test_single_body_principal_spin_stays():
     w0 = np.array([0.0, 0.0, 2.0])
     quat0 = np.array([math.cos(0.3), math.sin(0.3), 0.0, 0.0])
     V0_b = -np.cross(w0, com)  # CM at rest: O circles around it
-    r = run_reference(mb, lambda t: np.zeros(0), 3.0, np.zeros(0), quat0, w0, V0_b, dt_out=0.1)
+    init = InitialState(np.zeros(0), quat=quat0, omega_b=w0, V_b=V0_b)
+    r = run_reference(mb, lambda t: np.zeros(0), 3.0, init, RunOptions(dt_out=0.1))
     assert np.abs(r["omega_b"] - w0).max() < 1e-10
     assert np.abs(r["V_b"] - V0_b).max() < 1e-10
     assert np.abs(r["R_cm_e"] - r["R_cm_e"][0]).max() < 1e-10
@@ -290,7 +293,8 @@ def test_single_body_axisymmetric_precession_and_drift():
     I1, I3, w3, a = 1.0, 2.0, 1.5, 0.3
     mb = _single(np.diag([I1, I1, I3]))
     V0 = np.array([1.0, -2.0, 0.5])
-    r = run_reference(mb, lambda t: np.zeros(0), 4.0, np.zeros(0), (1, 0, 0, 0), (a, 0, w3), V0)
+    init = InitialState(np.zeros(0), quat=(1, 0, 0, 0), omega_b=(a, 0, w3), V_b=V0)
+    r = run_reference(mb, lambda t: np.zeros(0), 4.0, init)
     lam = (I3 - I1) / I1 * w3
     t = r["t"]
     want = np.column_stack([a * np.cos(lam * t), a * np.sin(lam * t), np.full_like(t, w3)])
@@ -316,11 +320,11 @@ def test_momentum_map_matches_newton_euler(ac, ref):
 
     quat0 = np.array([0.95, 0.05, 0.2, -0.1])
     quat0 /= np.linalg.norm(quat0)
-    kw = dict(quat0=quat0, omega0_b=(0.3, -0.2, 0.5), V0_b=(20.0, 1.0, -2.0), dt_out=0.05)
-    a = run_reference(ac, cmd, 1.2, q0, **kw)
-    b = run_reference(ac, cmd, 1.2, q0, method="newton_euler", **kw)
-    assert np.allclose(a["omega_b"][0], kw["omega0_b"], atol=1e-12)
-    assert np.allclose(a["V_b"][0], kw["V0_b"], atol=1e-12)
+    init = InitialState(q0, quat=quat0, omega_b=(0.3, -0.2, 0.5), V_b=(20.0, 1.0, -2.0))
+    a = run_reference(ac, cmd, 1.2, init, RunOptions(dt_out=0.05))
+    b = run_reference(ac, cmd, 1.2, init, RunOptions(dt_out=0.05, method="newton_euler"))
+    assert np.allclose(a["omega_b"][0], init.omega_b, atol=1e-12)
+    assert np.allclose(a["V_b"][0], init.V_b, atol=1e-12)
     ang = max(rotation_angle(x, y) for x, y in zip(a["quat"], b["quat"], strict=True))
     assert ang < 1e-8
     assert np.abs(a["omega_b"] - b["omega_b"]).max() < 1e-8
