@@ -33,6 +33,9 @@ MorphingGullWing-v0:
 # (rate actions at 10 Hz, 35 s episodes, the same reward; docs/rl.md):
 #   python train.py --algo sac --env MorphingGullWing-v1 --vec batched --seed 0
 # 16 batched envs, two gradient steps per 16 env steps (one per 8), 1M env steps.
+# SAC on this CPU is bound by its updates: one gradient step of batch 256 costs 21 ms
+# on a 256x256 network and 12 ms on 128x128 (one idle core, bench/sac_update.py), so the
+# 125k updates of 1M steps take about 25 min on 128x128 against 44 min on 256x256.
 MorphingGullWing-v1:
   n_envs: 16
   n_timesteps: !!float 1e6
@@ -47,7 +50,7 @@ MorphingGullWing-v1:
   train_freq: 1
   gradient_steps: 2
   ent_coef: 'auto'
-  policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-3.0)"
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-3.0)"
   env_kwargs:
     actuation: antisymmetric
     step_diagnostics: false

@@ -1,0 +1,86 @@
+"""The cost of one SAC gradient step on this CPU, by network size.
+
+SAC's training speed on a CPU is set by its updates, not by the env: this times
+``SAC.train`` (SB3, one torch thread) on a replay buffer filled from a stand-in env with
+MorphingGullWing-v1's observation and action spaces, for each ``--arch``, and prints the
+milliseconds per gradient step and the minutes the updates of a run of the YAML's
+settings would take (``n_timesteps / n_envs * gradient_steps`` steps, train_freq 1).
+
+    python bench/sac_update.py [--arch 256,256 128,128] [--batch 256] [--steps 300]
+
+Run it on a quiet machine; Pendulum-v1's SAC update (3 dims in, 1 out) is the yardstick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class _Spaces(gym.Env):
+    """Random observations in the given spaces: only the replay buffer's shapes matter."""
+
+    def __init__(self, observation_space, action_space):
+        self.observation_space, self.action_space = observation_space, action_space
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        return self.observation_space.sample(), 0.0, False, False, {}
+
+
+def ms_per_update(env, arch, batch, steps) -> float:
+    from stable_baselines3 import SAC
+
+    model = SAC("MlpPolicy", env, batch_size=batch, learning_starts=0, buffer_size=20_000,
+                policy_kwargs=dict(net_arch=list(arch)), seed=0, device="cpu")  # fmt: skip
+    model.learn(2_000)  # fills the buffer (and runs 2,000 updates to warm torch up)
+    t0 = time.perf_counter()
+    model.train(gradient_steps=steps, batch_size=batch)
+    return (time.perf_counter() - t0) / steps * 1e3
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--arch", nargs="+", default=["256,256", "128,128"],
+                    help="hidden layer sizes, comma separated, one network per item")  # fmt: skip
+    ap.add_argument("--batch", type=int, default=256)
+    ap.add_argument("--steps", type=int, default=300, help="gradient steps timed")
+    ap.add_argument("--env", default="MorphingGullWing-v1")
+    args = ap.parse_args(argv)
+    import torch
+
+    import morphgym  # noqa: F401  (registers the envs)
+
+    torch.set_num_threads(1)
+    cfg = yaml.safe_load((ROOT / "agents/hyperparams/sac.yml").read_text())[args.env]
+    env = gym.make(args.env, **cfg.get("env_kwargs", {}))
+    stand_in = _Spaces(env.observation_space, env.action_space)
+    env.close()
+    updates = cfg["n_timesteps"] / cfg["n_envs"] * cfg["gradient_steps"] / cfg["train_freq"]
+    print(f"{args.env}: obs {stand_in.observation_space.shape}, action "
+          f"{stand_in.action_space.shape}; the YAML's run makes {updates:,.0f} updates; "
+          f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
+    pend = gym.make("Pendulum-v1")
+    for arch_s in args.arch:
+        arch = [int(a) for a in arch_s.split(",")]
+        ms = ms_per_update(stand_in, arch, args.batch, args.steps)
+        ref = ms_per_update(pend, arch, args.batch, args.steps)
+        print(f"  net {arch}: {ms:6.2f} ms per update (Pendulum-v1 {ref:6.2f}, ratio "
+              f"{ms / ref:.2f}); the run's updates {updates * ms / 6e4:5.1f} min")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    np.set_printoptions(precision=3)
+    raise SystemExit(main())
