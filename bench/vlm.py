@@ -13,9 +13,9 @@ and 100 x 8 panels per semispan (240 and 1600 panels). Timed with
 (c) cached re-solve: same shape and wake direction (airspeed scaled by powers
     of two, exactly), new airspeed magnitude and body rates: right-hand side,
     back-substitution and loads only;
-(d) the public call ``wind_tunnel(aircraft, airspeed, alpha_deg,
-    wake="freestream")``, a new angle of attack each call (so a new wake
-    direction: AIC, LU and induced velocities rebuilt), with its mesh and
+(d) the public call ``wind_tunnel(aircraft, FlowCondition(airspeed=...,
+    alpha_deg=...), wake="freestream")``, a new angle of attack each call (so
+    a new wake direction: AIC, LU and induced velocities rebuilt), with its mesh and
     posed lattice from wind_tunnel's cache (same shape), everything included:
     argument checks, coefficients, per-planform loads, posed corners;
 (e) the same public call with ``wake="body"`` in an alpha sweep at one shape
@@ -54,7 +54,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from scipy.linalg.lapack import dgetrf, sgetrf  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from morphgym import Aircraft, VortexLattice  # noqa: E402
+from morphgym import Aircraft, FlowCondition, VortexLattice  # noqa: E402
 from morphgym.aero import kernels as K  # noqa: E402
 from morphgym.aero.tunnel import body_velocity, lattice_cache_info, wind_tunnel  # noqa: E402
 from morphgym.aero.vlm import blas_threads  # noqa: E402
@@ -91,11 +91,16 @@ class Ours:
         self.ac = wing(n_span, n_chord)
         self.vl = VortexLattice(self.ac, wake="freestream")
         res = wind_tunnel(
-            self.ac, airspeed=AIRSPEED, alpha_deg=ALPHA_DEG, wake="freestream", vlm=self.vl
+            self.ac,
+            FlowCondition(airspeed=AIRSPEED, alpha_deg=ALPHA_DEG),
+            wake="freestream",
+            vlm=self.vl,
         )
         self.n = self.vl.n
         self.CL = res.CL
-        self.CL_body = wind_tunnel(self.ac, airspeed=AIRSPEED, alpha_deg=ALPHA_DEG, wake="body").CL
+        self.CL_body = wind_tunnel(
+            self.ac, FlowCondition(airspeed=AIRSPEED, alpha_deg=ALPHA_DEG), wake="body"
+        ).CL
         self.mixed = self.n >= self.vl.mixed_min_n
         self.t = {
             k: [] for k in ("full", "aic", "lu", "copy", "induced", "cached", "public", "body")
@@ -177,8 +182,7 @@ class Ours:
             self.k += 1
             wind_tunnel(
                 ac,
-                airspeed=AIRSPEED,
-                alpha_deg=ALPHA_DEG + 1e-3 * (self.k % 101),
+                FlowCondition(airspeed=AIRSPEED, alpha_deg=ALPHA_DEG + 1e-3 * (self.k % 101)),
                 wake="freestream",
             )
 
@@ -191,7 +195,9 @@ class Ours:
         def body():
             self.k += 1
             wind_tunnel(
-                ac, airspeed=AIRSPEED, alpha_deg=ALPHA_DEG + 1e-3 * (self.k % 101), wake="body"
+                ac,
+                FlowCondition(airspeed=AIRSPEED, alpha_deg=ALPHA_DEG + 1e-3 * (self.k % 101)),
+                wake="body",
             )
 
         self.t["body"] += samples(body, reps["cached"], warmup=2)

@@ -4,6 +4,7 @@ Physics after Obradovic & Subbarao, "Modeling of Flight Dynamics of
 Morphing-Wing Aircraft", Journal of Aircraft, 2011. Design notes: docs/design.md.
 """
 
+from morphgym.aero.flow import FlowCondition
 from morphgym.aero.tunnel import WindTunnelResult, wind_tunnel
 from morphgym.aero.vlm import AeroLoads, VortexLattice
 from morphgym.aircraft import (
@@ -51,6 +52,7 @@ __all__ = [
     "AeroLoads",
     "Aircraft",
     "Envelope",
+    "FlowCondition",
     "History",
     "Linearization",
     "Simulator",

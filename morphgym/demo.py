@@ -40,9 +40,13 @@ def static_summary(ac, mesh="paper") -> dict:
     d = math.radians(1.0)
     for gull in (0.0, 30.0):
         m = {"gull_left": math.radians(gull), "gull_right": math.radians(gull)}
-        r0 = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=m, vlm=vlm)
-        ra = morphgym.wind_tunnel(ac, 90.0, 1.0, morph=m, vlm=vlm)
-        rb = morphgym.wind_tunnel(ac, 90.0, 0.0, 1.0, morph=m, vlm=vlm)
+        r0 = morphgym.wind_tunnel(ac, morphgym.FlowCondition(airspeed=90.0), morph=m, vlm=vlm)
+        ra = morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0, alpha_deg=1.0), morph=m, vlm=vlm
+        )
+        rb = morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0, beta_deg=1.0), morph=m, vlm=vlm
+        )
         cla = (ra.CL - r0.CL) / d
         cma = (ra.Cm - r0.Cm) / d
         out[f"gull_{gull:.0f}deg"] = {
@@ -75,10 +79,14 @@ def main(argv=None) -> int:
         res.to_csv(out / f"{name}.csv")
         res.plot(out / f"{name}.png")
         print(f"wrote {out / name}.csv/.png ({len(res)} points)")
-    asym = morphgym.wind_tunnel(ac, 90.0, 0.0, morph={"gull_left": 0.0}, vlm=vlm)
+    asym = morphgym.wind_tunnel(
+        ac, morphgym.FlowCondition(airspeed=90.0), morph={"gull_left": 0.0}, vlm=vlm
+    )
     save_panels(asym, out / "panels_asymmetric.png")
     anti = morphgym.wind_tunnel(
-        ac, 90.0, 0.0, morph={"gull_left": math.radians(30), "gull_right": -math.radians(30)}
+        ac,
+        morphgym.FlowCondition(airspeed=90.0),
+        morph={"gull_left": math.radians(30), "gull_right": -math.radians(30)},
     )
     save_panels(anti, out / "panels_antisymmetric.png")
     ref = {"gull_left": math.radians(30.0), "gull_right": math.radians(30.0)}

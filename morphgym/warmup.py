@@ -300,7 +300,9 @@ def _stages():
         import morphgym
 
         ac = morphgym.load_aircraft("gull_wing")
-        morphgym.wind_tunnel(ac, airspeed=90.0, alpha_deg=2.0, mesh="coarse")
+        morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0, alpha_deg=2.0), mesh="coarse"
+        )
 
     def trim():
         import morphgym

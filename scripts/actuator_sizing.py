@@ -323,13 +323,16 @@ def flight_conditions(ac, sim) -> list[dict]:
 
 # ----------------------------------------------------------------------- the sizing
 def loads_at(ac, cond: dict, morph_rates=None, mesh=MESH) -> tuple[dict, object]:
-    from morphgym import wind_tunnel
+    from morphgym import FlowCondition, wind_tunnel
 
-    res = wind_tunnel(
-        ac, airspeed=V, alpha_deg=cond["alpha_deg"], beta_deg=0.0,
-        rates_b=tuple(cond["omega_b"]), morph=cond["q"], morph_rates=morph_rates,
-        rho=RHO, wake=WAKE, mesh=mesh,
-    )  # fmt: skip
+    flow = FlowCondition(
+        airspeed=V,
+        alpha_deg=cond["alpha_deg"],
+        beta_deg=0.0,
+        rates_b=tuple(cond["omega_b"]),
+        rho=RHO,
+    )
+    res = wind_tunnel(ac, flow, morph=cond["q"], morph_rates=morph_rates, wake=WAKE, mesh=mesh)
     return res.planforms, res
 
 

@@ -349,7 +349,9 @@ def _ref_loads(ac, mesh="paper"):
     import morphgym
 
     m = {"gull_left": math.radians(GULL_REF_DEG), "gull_right": math.radians(GULL_REF_DEG)}
-    r = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=m, wake="body", mesh=mesh)
+    r = morphgym.wind_tunnel(
+        ac, morphgym.FlowCondition(airspeed=90.0), morph=m, wake="body", mesh=mesh
+    )
     return np.array([r.CL, r.Cm])
 
 
@@ -392,7 +394,12 @@ def statics(ac, mesh="paper") -> dict:
         m = {"gull_left": math.radians(g), "gull_right": math.radians(g)}
 
         def wt(a=0.0, b=0.0, m=m):
-            return morphgym.wind_tunnel(ac, 90.0, a, b, morph=m, vlm=vlm)
+            return morphgym.wind_tunnel(
+                ac,
+                morphgym.FlowCondition(airspeed=90.0, alpha_deg=a, beta_deg=b),
+                morph=m,
+                vlm=vlm,
+            )
 
         ra, rA, rb, rB = wt(-1.0), wt(1.0), wt(0.0, -1.0), wt(0.0, 1.0)
         cla, cma = (rA.CL - ra.CL) / (2 * d1), (rA.Cm - ra.Cm) / (2 * d1)
@@ -403,14 +410,18 @@ def statics(ac, mesh="paper") -> dict:
         }
         # yaw-rate derivatives (per r b / 2V) for the held-morph turn estimate below
         r_rate = 0.05
-        rr = morphgym.wind_tunnel(ac, 90.0, 0.0, rates_b=(0.0, 0.0, r_rate), morph=m, vlm=vlm)
+        rr = morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0, rates_b=(0.0, 0.0, r_rate)), morph=m, vlm=vlm
+        )
         r0 = wt()
         rhat = r_rate * ac.reference.b / (2 * 90.0)
         out[key]["Cl_r"] = (rr.Cl - r0.Cl) / rhat
         out[key]["Cn_r"] = (rr.Cn - r0.Cn) / rhat
     m = {"gull_left": math.radians(GULL_REF_DEG), "gull_right": math.radians(GULL_REF_DEG)}
-    r0 = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=m, vlm=vlm)
-    r1 = morphgym.wind_tunnel(ac, 90.0, 0.0, morph={**m, "gull_left": 0.0}, vlm=vlm)
+    r0 = morphgym.wind_tunnel(ac, morphgym.FlowCondition(airspeed=90.0), morph=m, vlm=vlm)
+    r1 = morphgym.wind_tunnel(
+        ac, morphgym.FlowCondition(airspeed=90.0), morph={**m, "gull_left": 0.0}, vlm=vlm
+    )
     out["asym"] = {k: getattr(r1, k) - getattr(r0, k) for k in ("CL", "Cl", "Cm", "Cn")}
     # the held asymmetric shape's steady sideslip turn (rolling and yawing moments balanced
     # by beta and r alone): a small positive yaw rate is a gentle right turn, a large one or
@@ -424,7 +435,12 @@ def statics(ac, mesh="paper") -> dict:
     f = out["flat"]
     out["flat"]["spiral"] = f["Cl_beta"] * f["Cn_r"] - f["Cn_beta"] * f["Cl_r"]
     th = math.radians(30.0)
-    ra = morphgym.wind_tunnel(ac, 90.0, 0.0, morph={"gull_left": th, "gull_right": -th}, vlm=vlm)
+    ra = morphgym.wind_tunnel(
+        ac,
+        morphgym.FlowCondition(airspeed=90.0),
+        morph={"gull_left": th, "gull_right": -th},
+        vlm=vlm,
+    )
     out["anti"] = {"Cl": ra.Cl, "Cn": ra.Cn}
     return out
 
@@ -521,10 +537,16 @@ def report() -> None:
     print("panels", vlm.n)
     for gull in (0.0, 20.0, 30.0, 40.0):
         m = {"gull_left": math.radians(gull), "gull_right": math.radians(gull)}
-        r0 = morphgym.wind_tunnel(ac, 90.0, -1.0, morph=m, vlm=vlm)
-        r1 = morphgym.wind_tunnel(ac, 90.0, 1.0, morph=m, vlm=vlm)
-        rb = morphgym.wind_tunnel(ac, 90.0, 0.0, 1.0, morph=m, vlm=vlm)
-        r = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=m, vlm=vlm)
+        r0 = morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0, alpha_deg=-1.0), morph=m, vlm=vlm
+        )
+        r1 = morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0, alpha_deg=1.0), morph=m, vlm=vlm
+        )
+        rb = morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0, beta_deg=1.0), morph=m, vlm=vlm
+        )
+        r = morphgym.wind_tunnel(ac, morphgym.FlowCondition(airspeed=90.0), morph=m, vlm=vlm)
         cla = (r1.CL - r0.CL) / math.radians(2.0)
         cma = (r1.Cm - r0.Cm) / math.radians(2.0)
         cnb = (rb.Cn - r.Cn) / math.radians(1.0)

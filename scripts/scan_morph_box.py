@@ -43,7 +43,10 @@ def scan(ac, step_deg: float = 1.0, alpha_deg: float = 1.0, airspeed: float = 90
             vals = {c: np.empty(deg.size) for c in COEFFS}
             for k, a in enumerate(deg):
                 r = morphgym.wind_tunnel(
-                    ac, airspeed, alpha_deg, morph={mv.name: math.radians(a)}, vlm=vlm
+                    ac,
+                    morphgym.FlowCondition(airspeed=airspeed, alpha_deg=alpha_deg),
+                    morph={mv.name: math.radians(a)},
+                    vlm=vlm,
                 )
                 for c in COEFFS:
                     vals[c][k] = getattr(r, c)

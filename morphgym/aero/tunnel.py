@@ -1,5 +1,10 @@
 """``wind_tunnel``: one steady VLM solve at a flow condition, with coefficients.
 
+The flow condition is a :class:`~morphgym.aero.flow.FlowCondition` (airspeed,
+alpha, beta, body rates, density, Mach number)::
+
+    wind_tunnel(aircraft, FlowCondition(airspeed=60.0, alpha_deg=2.0), morph={...})
+
 Lattices are reused between calls. Without ``vlm=``, ``wind_tunnel`` keeps
 the design-pose mesh per (aircraft, mesh) and the posed, factored lattice per
 (aircraft, mesh, wake, Mach number, shape) in a bounded LRU cache
@@ -30,13 +35,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from morphgym.aero.flow import FlowCondition, _vec3
 from morphgym.aero.vlm import WAKES, VortexLattice
-from morphgym.aircraft.model import Range, check_number, check_vec3
 from morphgym.geometry import kinematics as kin
 from morphgym.geometry.mesh import mesh_scales
-
-ALPHA_RANGE_DEG = (-30.0, 30.0)
-BETA_RANGE_DEG = (-30.0, 30.0)
 
 
 def wind_axes(alpha: float, beta: float) -> np.ndarray:
@@ -88,29 +90,6 @@ class WindTunnelResult:
         d.update({f"F{a}_b": float(self.F_b[i]) for i, a in enumerate("xyz")})
         d.update({f"M{a}_b": float(self.M_b[i]) for i, a in enumerate("xyz")})
         return d
-
-
-AIRSPEED_RANGE = Range(0.0, 500.0, lo_open=True, hi_open=True, unit="m/s")
-RHO_RANGE = Range(0.0, 10.0, lo_open=True, unit="kg/m^3")
-MACH_RANGE = Range(0.0, 0.7, hi_open=True)
-
-
-def _finite(name: str, v, lo=None, hi=None, unit="") -> float:
-    """A finite number (bool and strings refused), optionally in [lo, hi] (unit for messages)."""
-    rng = Range(unit=unit.strip()) if lo is None else Range(lo, hi, unit=unit.strip())
-    return check_number(name, v, rng)
-
-
-def _vec3(name: str, v, unit: str = "") -> np.ndarray:
-    """Three finite numbers as a (3,) array (the common case checked inline)."""
-    if type(v) in (tuple, list) and len(v) == 3:
-        try:
-            x = [float(c) for c in v if type(c) in (float, int)]
-        except OverflowError:  # an int too large for a float: refused below
-            x = ()
-        if len(x) == 3 and all(math.isfinite(c) for c in x):
-            return np.array(x)
-    return check_vec3(name, v, max_abs=math.inf, unit=unit)
 
 
 LATTICE_CACHE_SIZE = 16  # lattices kept by wind_tunnel (least recently used dropped first)
@@ -245,14 +224,9 @@ def lattice_cache_info() -> dict:
 
 def wind_tunnel(
     aircraft,
-    airspeed: float = 90.0,
-    alpha_deg: float = 0.0,
-    beta_deg: float = 0.0,
-    rates_b=(0.0, 0.0, 0.0),
+    flow: FlowCondition | None = None,
     morph=None,
     morph_rates=None,
-    rho: float = 1.225,
-    mach: float = 0.0,
     wake: str = "freestream",
     mesh="paper",
     moment_ref=None,
@@ -262,43 +236,45 @@ def wind_tunnel(
 
     Args:
         aircraft: an :class:`~morphgym.aircraft.Aircraft`.
-        airspeed: m/s, > 0 and < 500.
-        alpha_deg, beta_deg: angle of attack and sideslip, deg, in [-30, 30]
-            (the linear lattice knows no stall; beyond that it is meaningless).
-        rates_b: body rates (p, q, r), rad/s, about O (the body origin), enter the
-            boundary condition; ``moment_ref`` moves only the moment reference.
+        flow: the :class:`~morphgym.aero.flow.FlowCondition` (airspeed, alpha_deg,
+            beta_deg, rates_b about O, rho, mach); None = ``FlowCondition()``
+            (90 m/s, 0 deg, no rates, 1.225 kg/m^3, Mach 0). ``moment_ref`` moves
+            only the moment reference, not the axis of ``rates_b``.
         morph: {name: rad} (unnamed variables at their reference value), or None.
         morph_rates: {name: rad/s} morphing rates, enter the boundary condition.
-        rho: kg/m^3. mach: Prandtl-Glauert Mach number (0 = off).
         wake: "freestream" or "body". mesh: preset or refinement factor.
         moment_ref: moment reference for Cl, Cm, Cn (body, m); default the
             aircraft's ``moment_ref_b``.
-        vlm: solve on this :class:`VortexLattice` (its mesh/wake/mach win)
+        vlm: solve on this :class:`VortexLattice` (its mesh/wake/mach win over
+            ``mesh``, ``wake`` and ``flow.mach``; ``flow.rho`` still applies)
             instead of the module's lattice cache (see the module docstring).
     """
     from morphgym.aircraft.aircraft import Aircraft
 
     if not isinstance(aircraft, Aircraft):
         raise ValueError(f"aircraft={aircraft!r}: not allowed; allowed: an Aircraft")
-    V = check_number("airspeed", airspeed, AIRSPEED_RANGE)
-    a = _finite("alpha_deg", alpha_deg, *ALPHA_RANGE_DEG, unit="deg")
-    b = _finite("beta_deg", beta_deg, *BETA_RANGE_DEG, unit="deg")
-    w_b = _vec3("rates_b", rates_b, unit="rad/s")
+    if flow is None:
+        flow = FlowCondition()
+    elif not isinstance(flow, FlowCondition):
+        raise ValueError(
+            f"flow={flow!r}: not allowed; allowed: None or a FlowCondition, "
+            "e.g. FlowCondition(airspeed=90.0, alpha_deg=2.0)"
+        )
+    V, a, b, rho = flow.airspeed, flow.alpha_deg, flow.beta_deg, flow.rho
+    w_b = np.array(flow.rates_b)
     q = aircraft.morph_vector(morph, name="morph")
     # zero rates as None: the lattice then skips the morphing velocities (they are 0)
     p = None if morph_rates is None else aircraft.rate_vector(morph_rates, name="morph_rates")
     mref = _vec3("moment_ref", aircraft.moment_ref_b if moment_ref is None else moment_ref, "m")
-    rho = check_number("rho", rho, RHO_RANGE)
     alpha, beta = math.radians(a), math.radians(b)
     axes = wind_axes(alpha, beta)
     V_b = V * axes[0]
     if vlm is None:
-        mach = check_number("mach", mach, MACH_RANGE)
         if not isinstance(wake, str) or wake not in WAKES:
             raise ValueError(f"wake={wake!r}: not allowed; allowed: {', '.join(WAKES)}")
         mesh_scales(mesh)  # raises ValueError naming mesh
         with _CACHE.lock:  # a cached lattice is not safe to solve from two threads at once
-            vlm, corners = _CACHE.lattice(aircraft, mesh, wake, rho, mach, q)
+            vlm, corners = _CACHE.lattice(aircraft, mesh, wake, rho, flow.mach, q)
             vlm.rho = rho
             loads = vlm.solve(V_b, w_b, q, p, rho=rho)
             if vlm.n >= vlm.mixed_min_n and vlm._fac.dtype != np.float32:

@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from morphgym.aero.flow import FlowCondition
 from morphgym.aero.tunnel import wind_tunnel
 from morphgym.aero.vlm import VortexLattice
 
@@ -45,7 +46,9 @@ def convergence_study(
     res = []
     for m in meshes:
         vlm = VortexLattice(aircraft, mesh=m, wake=wake)
-        r = wind_tunnel(aircraft, airspeed, alpha_deg, morph=morph, vlm=vlm)
+        r = wind_tunnel(
+            aircraft, FlowCondition(airspeed=airspeed, alpha_deg=alpha_deg), morph=morph, vlm=vlm
+        )
         res.append((m, vlm.n, r.CL, r.Cm))
     _, _, cl_ref, cm_ref = res[-1]
     return [

@@ -70,12 +70,12 @@ def plot_sweep(result, path=None, quantities=None, fig=None):
     Args:
         result: a :class:`~morphgym.analysis.sweep.SweepResult`.
         path: save as PNG (or any matplotlib format by suffix) when given.
-        quantities: columns to plot (default ``result.quantities``).
+        quantities: columns to plot (default ``result.labels.quantities``).
         fig: draw into this Figure (default a new one).
     """
     from morphgym.analysis.labels import QUANTITY_LABELS, VARIABLE_LABELS
 
-    qs = tuple(result.quantities if quantities is None else quantities)
+    qs = tuple(result.labels.quantities if quantities is None else quantities)
     if not qs:
         raise ValueError("quantities: empty; allowed: one or more result columns")
     x = result.column(result.variable)
@@ -93,7 +93,7 @@ def plot_sweep(result, path=None, quantities=None, fig=None):
         ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
     xl = VARIABLE_LABELS.get(result.variable, f"{result.variable.removesuffix('_deg')} (deg)")
     axes[-1].set_xlabel(xl)
-    title = result.title or f"Sweep of {result.variable}"
+    title = result.labels.title or f"Sweep of {result.variable}"
     fig.suptitle(f"{title}\n{_subtitle(result.settings, result.variable)}", fontsize=9)
     if path is not None:
         path = Path(path)

@@ -23,7 +23,11 @@ Sweep variables (``variable=``), all in degrees except the fraction:
 
 Variables the sweep does not set keep their value in ``base`` (a morph dict in rad
 like ``wind_tunnel(morph=...)``; default the reference configuration, both gulls at
-+30 deg, ruddervons 0).
++30 deg, ruddervons 0); the flow is ``flow=`` (a
+:class:`~morphgym.aero.flow.FlowCondition`, default ``FlowCondition()``), whose
+``alpha_deg``/``beta_deg`` a flow-angle sweep overrides point by point::
+
+    sweep(ac, "alpha_deg", [-2, 0, 2, 4], flow=FlowCondition(airspeed=60.0, beta_deg=2.0))
 
 Presets (:data:`PRESETS`) reproduce the kind of data in the paper's static figures:
 ``fig5`` (left gull deflected from the symmetric 30 deg trim, right at 30 deg),
@@ -43,6 +47,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import math
 import sys
 from collections.abc import Iterable, Mapping, Sequence
@@ -51,7 +56,8 @@ from pathlib import Path
 
 import numpy as np
 
-from morphgym.aero.tunnel import ALPHA_RANGE_DEG, BETA_RANGE_DEG, WindTunnelResult, wind_tunnel
+from morphgym.aero.flow import ALPHA_RANGE_DEG, BETA_RANGE_DEG, FlowCondition
+from morphgym.aero.tunnel import WindTunnelResult, wind_tunnel
 from morphgym.aero.vlm import WAKES, VortexLattice
 from morphgym.analysis.labels import COMBINED, FLOW, QUANTITY_LABELS
 
@@ -60,6 +66,8 @@ THETA_MAX_RANGE_DEG = (0.0, 90.0)  # open below
 MAX_POINTS = 100_000
 
 COEFFICIENTS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
+# the sweep variables that are FlowCondition fields (labels.FLOW), with their ranges
+FLOW_RANGES_DEG = {"alpha_deg": ALPHA_RANGE_DEG, "beta_deg": BETA_RANGE_DEG}
 
 
 # ---------------------------------------------------------------------- checks
@@ -116,6 +124,39 @@ def _deg_dict_to_rad(name: str, d) -> dict:
 
 
 # ---------------------------------------------------------------------- result
+@dataclass(frozen=True)
+class SweepLabels:
+    """What a sweep is called and shows: carried into its result for files and plots.
+
+    Attributes:
+        name: the sweep's name (the command line's file stem).
+        title: figure title ("" = "Sweep of <variable>").
+        quantities: the columns plotted by default (keys of
+            :data:`~morphgym.analysis.labels.QUANTITY_LABELS`), stored as a tuple.
+    """
+
+    name: str = "custom"
+    title: str = ""
+    quantities: tuple[str, ...] = COEFFICIENTS
+
+    def __post_init__(self):
+        for k in ("name", "title"):
+            if not isinstance(getattr(self, k), str):
+                raise ValueError(f"{k}={getattr(self, k)!r}: not allowed; allowed: a string")
+        if isinstance(self.quantities, str | bytes) or not isinstance(self.quantities, Iterable):
+            raise ValueError(
+                f"quantities={self.quantities!r}: not allowed; allowed: a sequence of "
+                f"{', '.join(QUANTITY_LABELS)}"
+            )
+        quantities = tuple(self.quantities)
+        for qn in quantities:
+            if qn not in QUANTITY_LABELS:
+                raise ValueError(
+                    f"quantities: {qn!r} unknown; allowed: {', '.join(QUANTITY_LABELS)}"
+                )
+        object.__setattr__(self, "quantities", quantities)
+
+
 @dataclass
 class SweepResult:
     """Rows of a sweep: the sweep value under ``variable`` plus ``WindTunnelResult.as_dict()``.
@@ -128,7 +169,7 @@ class SweepResult:
             ..., "Mz_b"}`` (forces N, moments about O N m, angles deg).
         settings: the fixed conditions (aircraft, mesh, wake, airspeed, alpha_deg,
             beta_deg, base morph in deg, theta_max_deg, rho, mach).
-        name, title: for files and plots. quantities: default plotted columns.
+        labels: name, title and default plotted columns (:class:`SweepLabels`).
         results: the :class:`WindTunnelResult` of every point (panel loads, corners).
     """
 
@@ -136,9 +177,7 @@ class SweepResult:
     values: np.ndarray
     rows: list[dict]
     settings: dict
-    name: str = "custom"
-    title: str = ""
-    quantities: tuple[str, ...] = COEFFICIENTS
+    labels: SweepLabels = field(default_factory=SweepLabels)
     results: list[WindTunnelResult] = field(default_factory=list, repr=False)
 
     def __len__(self) -> int:
@@ -196,20 +235,13 @@ def sweep(
     variable: str,
     values,
     base=None,
+    flow: FlowCondition | None = None,
     mesh="paper",
     wake: str = "freestream",
-    airspeed: float = 90.0,
-    alpha_deg: float = 0.0,
-    beta_deg: float = 0.0,
     theta_max_deg: float = 30.0,
-    rates_b=(0.0, 0.0, 0.0),
-    rho: float = 1.225,
-    mach: float = 0.0,
     moment_ref=None,
     vlm: VortexLattice | None = None,
-    name: str = "custom",
-    title: str = "",
-    quantities: Sequence[str] | None = None,
+    labels: SweepLabels | None = None,
 ) -> SweepResult:
     """Run :func:`wind_tunnel` at each value of ``variable`` with one shared lattice.
 
@@ -220,14 +252,18 @@ def sweep(
         values: the sweep values (deg, or the fraction for ``"asym_fraction"``).
         base: morph dict {name: rad} for the variables the sweep leaves alone
             (None = reference configuration).
-        mesh, wake, rho, mach: lattice options (ignored when ``vlm`` is given).
-        airspeed: m/s. alpha_deg, beta_deg: the fixed flow angles (the swept one
-            overrides its own). rates_b: body rates, rad/s. moment_ref: body point
-            for Cl, Cm, Cn (default the aircraft's).
+        flow: the fixed :class:`~morphgym.aero.flow.FlowCondition` (None =
+            ``FlowCondition()``); a swept ``"alpha_deg"`` or ``"beta_deg"`` overrides
+            its own field at each point. ``flow.rho``, ``flow.mach``: the lattice's
+            when ``vlm`` is not given (with ``vlm``, its Mach number wins and
+            ``flow.rho`` still applies).
+        mesh, wake: lattice options (ignored when ``vlm`` is given).
         theta_max_deg: full gull angle of the antisymmetric configuration for
             ``"asym_fraction"`` (default 30 deg), in (0, 90].
+        moment_ref: body point for Cl, Cm, Cn (default the aircraft's).
         vlm: reuse an existing lattice of this aircraft.
-        name, title, quantities: carried into the result for files and plots.
+        labels: name, title and plotted quantities carried into the result
+            (:class:`SweepLabels`; None = ``SweepLabels()``).
 
     Every point is validated (morph limits, alpha/beta ranges) before any solve;
     bad arguments raise ValueError naming the argument and what is allowed.
@@ -246,8 +282,10 @@ def sweep(
     theta_max = math.radians(_real("theta_max_deg", theta_max_deg, lo, hi, "deg"))
     if theta_max == 0.0:
         raise ValueError(f"theta_max_deg={theta_max_deg!r}: not allowed; allowed: (0, 90] deg")
-    alpha0 = _real("alpha_deg", alpha_deg, unit="deg")
-    beta0 = _real("beta_deg", beta_deg, unit="deg")
+    if flow is None:
+        flow = FlowCondition()
+    elif not isinstance(flow, FlowCondition):
+        raise ValueError(f"flow={flow!r}: not allowed; allowed: None or a FlowCondition")
     if not isinstance(wake, str) or wake not in WAKES:
         raise ValueError(f"wake={wake!r}: not allowed; allowed: {', '.join(WAKES)}")
     q_base = aircraft.morph_vector(base, name="base")
@@ -255,37 +293,28 @@ def sweep(
         lo_f, hi_f = ASYM_FRACTION_RANGE
         for i, v in enumerate(vals):
             _real(f"values[{i}] (asym_fraction)", float(v), lo_f, hi_f)
-    if quantities is None:
-        quantities = COEFFICIENTS
-    quantities = tuple(quantities)
-    for qn in quantities:
-        if qn not in QUANTITY_LABELS:
-            raise ValueError(f"quantities: {qn!r} unknown; allowed: {', '.join(QUANTITY_LABELS)}")
+    if labels is None:
+        labels = SweepLabels()
+    elif not isinstance(labels, SweepLabels):
+        raise ValueError(f"labels={labels!r}: not allowed; allowed: None or a SweepLabels")
 
     # validate every point first (cheap), then solve
     points = []
     for i, x in enumerate(vals.tolist()):
         morph = _morph_at(aircraft, variable, i, x, q_base, theta_max)
-        a = x if variable == "alpha_deg" else alpha0
-        b = x if variable == "beta_deg" else beta0
-        where = f"values[{i}] (alpha_deg)" if variable == "alpha_deg" else "alpha_deg"
-        _real(where, a, *ALPHA_RANGE_DEG, unit="deg")
-        where = f"values[{i}] (beta_deg)" if variable == "beta_deg" else "beta_deg"
-        _real(where, b, *BETA_RANGE_DEG, unit="deg")
-        points.append((x, morph, a, b))
+        point_flow = flow
+        if variable in FLOW_RANGES_DEG:  # the swept angle overrides the flow's own
+            _real(f"values[{i}] ({variable})", x, *FLOW_RANGES_DEG[variable], unit="deg")
+            point_flow = dataclasses.replace(flow, **{variable: x})
+        points.append((x, morph, point_flow))
     if vlm is None:
-        vlm = VortexLattice(aircraft, mesh=mesh, wake=wake, rho=rho, mach=mach)
+        vlm = VortexLattice(aircraft, mesh=mesh, wake=wake, rho=flow.rho, mach=flow.mach)
     rows, results = [], []
-    for x, morph, a, b in points:
+    for x, morph, point_flow in points:
         res = wind_tunnel(
             aircraft,
-            airspeed=airspeed,
-            alpha_deg=a,
-            beta_deg=b,
-            rates_b=rates_b,
+            point_flow,
             morph=morph,
-            rho=rho,
-            mach=mach,
             wake=wake,
             mesh=mesh,
             moment_ref=moment_ref,
@@ -300,14 +329,14 @@ def sweep(
         "mesh": mesh,
         "wake": vlm.wake,
         "n_panels": vlm.n,
-        "airspeed": float(airspeed),
-        "alpha_deg": alpha0,
-        "beta_deg": beta0,
+        "airspeed": float(flow.airspeed),
+        "alpha_deg": flow.alpha_deg,
+        "beta_deg": flow.beta_deg,
         "base_deg": {
             k: math.degrees(v) for k, v in zip(aircraft.morph_names, q_base, strict=True)
         },
         "theta_max_deg": math.degrees(theta_max),
-        "rho": float(rho),
+        "rho": float(flow.rho),
         "mach": float(vlm.mach),
     }
     return SweepResult(
@@ -315,9 +344,7 @@ def sweep(
         values=vals,
         rows=rows,
         settings=settings,
-        name=name,
-        title=title,
-        quantities=quantities,
+        labels=labels,
         results=results,
     )
 
@@ -430,16 +457,12 @@ def run_preset(
         p.variable,
         p.values if values is None else values,
         base=base or None,
+        flow=FlowCondition(airspeed=airspeed, alpha_deg=a, beta_deg=b),
         mesh=mesh,
         wake=wake,
-        airspeed=airspeed,
-        alpha_deg=a,
-        beta_deg=b,
         theta_max_deg=th,
         vlm=vlm,
-        name=name,
-        title=title,
-        quantities=p.quantities,
+        labels=SweepLabels(name, title, p.quantities),
     )
 
 
@@ -541,6 +564,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _cli_flow(args) -> FlowCondition:
+    """--airspeed, --alpha, --beta (unset angles 0) as a FlowCondition."""
+    return FlowCondition(
+        airspeed=args.airspeed,
+        alpha_deg=0.0 if args.alpha is None else args.alpha,
+        beta_deg=0.0 if args.beta is None else args.beta,
+    )
+
+
 def _run(args) -> list[Path]:
     from morphgym.aircraft import load_aircraft
 
@@ -555,15 +587,7 @@ def _run(args) -> list[Path]:
         from morphgym.analysis.plots import save_panels
 
         base = aircraft_morph_rad(ac, base_deg)
-        res = wind_tunnel(
-            ac,
-            airspeed=args.airspeed,
-            alpha_deg=0.0 if args.alpha is None else args.alpha,
-            beta_deg=0.0 if args.beta is None else args.beta,
-            morph=base,
-            wake=args.wake,
-            mesh=mesh,
-        )
+        res = wind_tunnel(ac, _cli_flow(args), morph=base, wake=args.wake, mesh=mesh)
         png = save_panels(res, out / f"{args.name or 'panels'}.png", quantity=args.quantity)
         print(
             f"CL={res.CL:.5f} CD={res.CD:.5f} CY={res.CY:.5f} Cl={res.Cl:.6f} "
@@ -582,14 +606,11 @@ def _run(args) -> list[Path]:
             args.variable,
             values,
             base=base or None,
+            flow=_cli_flow(args),
             mesh=mesh,
             wake=args.wake,
-            airspeed=args.airspeed,
-            alpha_deg=0.0 if args.alpha is None else args.alpha,
-            beta_deg=0.0 if args.beta is None else args.beta,
             theta_max_deg=th,
-            name=stem,
-            title=title,
+            labels=SweepLabels(name=stem, title=title),
         )
     else:
         if args.variable is not None:
@@ -606,13 +627,13 @@ def _run(args) -> list[Path]:
             base_deg=base_deg,
             theta_max_deg=args.theta_max,
         )
-        res.name = stem
+        res.labels = dataclasses.replace(res.labels, name=stem)
     csv_path = res.to_csv(out / f"{stem}.csv")
     png_path = out / f"{stem}.png"
     res.plot(png_path)
     first, last = res.rows[0], res.rows[-1]
     for row in (first, last):
-        vals = " ".join(f"{q}={row[q]:+.6f}" for q in res.quantities)
+        vals = " ".join(f"{q}={row[q]:+.6f}" for q in res.labels.quantities)
         print(f"{res.variable}={row[res.variable]:g}: {vals}")
     return [csv_path, png_path]
 

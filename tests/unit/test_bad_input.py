@@ -1,15 +1,17 @@
-"""Bad arguments to wind_tunnel, Aircraft.simple_wing, mass_properties and the
+"""Bad arguments to FlowCondition, wind_tunnel, Aircraft.simple_wing, mass_properties and the
 geometry functions raise ValueError naming the argument, its value and the
 allowed range."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 
 import numpy as np
 import pytest
 
+from morphgym.aero.flow import FlowCondition
 from morphgym.aero.tunnel import wind_tunnel
 from morphgym.aircraft import (
     BODY,
@@ -69,15 +71,17 @@ def folding():
 
 
 def test_valid_calls_work(wing, folding):
-    r = wind_tunnel(wing, airspeed=30.0, alpha_deg=4.0, mesh="coarse")
+    r = wind_tunnel(wing, FlowCondition(airspeed=30.0, alpha_deg=4.0), mesh="coarse")
     assert r.CL > 0.0
-    r = wind_tunnel(folding, airspeed=30.0, alpha_deg=4.0, morph={"fold": 0.5}, mesh="coarse")
+    r = wind_tunnel(
+        folding, FlowCondition(airspeed=30.0, alpha_deg=4.0), morph={"fold": 0.5}, mesh="coarse"
+    )
     assert np.isfinite(r.CL)
     assert folding.mass_properties({"fold": 0.5}).mass == pytest.approx(11.0)
 
 
-# ------------------------------------------------------------------ wind_tunnel
-WT_CASES = [
+# ------------------------------------------------------------------ FlowCondition
+FLOW_CASES = [
     ("airspeed_zero", {"airspeed": 0}, ["airspeed=0", "(0, 500) m/s"]),
     ("airspeed_negative", {"airspeed": -1}, ["airspeed=-1", "(0, 500) m/s"]),
     ("airspeed_nan", {"airspeed": NAN}, ["airspeed=nan", "not finite", "(0, 500) m/s"]),
@@ -103,6 +107,38 @@ WT_CASES = [
     ("mach_08", {"mach": 0.8}, ["mach=0.8", "out of range", "[0, 0.7)"]),
     ("mach_negative", {"mach": -0.1}, ["mach=-0.1", "[0, 0.7)"]),
     ("mach_none", {"mach": None}, ["mach=None", "[0, 0.7)"]),
+]
+
+
+@pytest.mark.parametrize(
+    ("kw", "fragments"), [c[1:] for c in FLOW_CASES], ids=[c[0] for c in FLOW_CASES]
+)
+def test_flow_condition_bad_field(kw, fragments):
+    """Each field is checked where the condition is made, the message naming the
+    field, the value and the allowed range; dataclasses.replace checks again."""
+    with pytest.raises(ValueError, match=match(*fragments)):
+        FlowCondition(**kw)
+    with pytest.raises(ValueError, match=match(*fragments)):
+        dataclasses.replace(FlowCondition(), **kw)
+
+
+def test_flow_condition_defaults_and_normalization():
+    f = FlowCondition()
+    assert (f.airspeed, f.alpha_deg, f.beta_deg, f.rho, f.mach) == (90.0, 0.0, 0.0, 1.225, 0.0)
+    assert f.rates_b == (0.0, 0.0, 0.0)
+    g = FlowCondition(airspeed=30, alpha_deg=np.float64(4), rates_b=np.array([0, 1, 0]))
+    assert type(g.airspeed) is float and type(g.alpha_deg) is float
+    assert g.rates_b == (0.0, 1.0, 0.0) and all(type(x) is float for x in g.rates_b)
+    assert g == FlowCondition(airspeed=30.0, alpha_deg=4.0, rates_b=(0.0, 1.0, 0.0))
+    assert hash(g) == hash(FlowCondition(airspeed=30.0, alpha_deg=4.0, rates_b=(0, 1, 0)))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        g.airspeed = 40.0
+
+
+# ------------------------------------------------------------------ wind_tunnel
+WT_CASES = [
+    ("flow_number", {"flow": 90.0}, ["flow=90.0", "allowed: None or a FlowCondition"]),
+    ("flow_dict", {"flow": {"airspeed": 30.0}}, ["flow={'airspeed': 30.0}", "FlowCondition"]),
     ("wake_foo", {"wake": "foo"}, ["wake='foo'", "allowed: freestream, body"]),
     ("wake_none", {"wake": None}, ["wake=None", "allowed: freestream, body"]),
     ("mesh_bogus", {"mesh": "bogus"}, ["mesh='bogus'", "coarse, paper, fine, converged"]),
@@ -170,7 +206,7 @@ MORPH_CASES = [
 )
 def test_wind_tunnel_bad_morph(folding, kw, fragments):
     with pytest.raises(ValueError, match=match(*fragments)):
-        wind_tunnel(folding, airspeed=30.0, mesh="coarse", **kw)
+        wind_tunnel(folding, FlowCondition(airspeed=30.0), mesh="coarse", **kw)
 
 
 def test_wind_tunnel_not_an_aircraft():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import subprocess
 import sys
@@ -10,9 +11,17 @@ import sys
 import numpy as np
 import pytest
 
+from morphgym.aero.flow import FlowCondition
 from morphgym.aero.tunnel import wind_tunnel
 from morphgym.aircraft import load_aircraft
-from morphgym.analysis.sweep import PRESETS, allowed_variables, main, run_preset, sweep
+from morphgym.analysis.sweep import (
+    PRESETS,
+    SweepLabels,
+    allowed_variables,
+    main,
+    run_preset,
+    sweep,
+)
 
 MESH = "coarse"
 COEFS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
@@ -129,25 +138,72 @@ def test_cli_help(capsys):
 
 def test_sweep_matches_individual_calls(ac):
     vals = [-10.0, 0.0, 20.0]
-    res = sweep(ac, "gull_left_deg", vals, mesh=MESH, alpha_deg=1.5, beta_deg=-0.5)
+    flow = FlowCondition(alpha_deg=1.5, beta_deg=-0.5)
+    res = sweep(ac, "gull_left_deg", vals, flow=flow, mesh=MESH)
     assert len(res.rows) == 3
     for v, row in zip(vals, res.rows, strict=True):
         assert row["gull_left_deg"] == v
-        ref = wind_tunnel(
-            ac, alpha_deg=1.5, beta_deg=-0.5, morph={"gull_left": math.radians(v)}, mesh=MESH
-        )
+        ref = wind_tunnel(ac, flow, morph={"gull_left": math.radians(v)}, mesh=MESH)
         for k, x in ref.as_dict().items():
             assert row[k] == pytest.approx(x, abs=1e-12, rel=1e-12), k
     # flow-angle sweep and a combined variable too
     res = sweep(ac, "alpha_deg", [-2.0, 4.0], mesh=MESH)
     for a, row in zip([-2.0, 4.0], res.rows, strict=True):
-        ref = wind_tunnel(ac, alpha_deg=a, mesh=MESH).as_dict()
+        ref = wind_tunnel(ac, FlowCondition(alpha_deg=a), mesh=MESH).as_dict()
         assert all(abs(row[k] - ref[k]) <= 1e-12 for k in COEFS)
     res = sweep(ac, "gull_anti_deg", [10.0], mesh=MESH)
     ref = wind_tunnel(
         ac, morph={"gull_left": math.radians(10), "gull_right": -math.radians(10)}, mesh=MESH
     ).as_dict()
     assert all(abs(res.rows[0][k] - ref[k]) <= 1e-12 for k in COEFS)
+
+
+def test_sweep_in_alpha_at_a_flow_with_sideslip(ac):
+    """The flow's own fields hold at every point, the swept angle overrides its field;
+    each row equals the single call at that point, bit for bit."""
+    flow = FlowCondition(
+        airspeed=60.0, alpha_deg=7.0, beta_deg=2.0, rates_b=(0.05, 0.0, -0.02), rho=0.9
+    )
+    alphas = [-2.0, 0.0, 3.0]
+    res = sweep(ac, "alpha_deg", alphas, flow=flow, mesh=MESH)
+    for a, row, r in zip(alphas, res.rows, res.results, strict=True):
+        assert (row["alpha_deg"], row["beta_deg"], row["airspeed"]) == (a, 2.0, 60.0)
+        ref = wind_tunnel(ac, dataclasses.replace(flow, alpha_deg=a), mesh=MESH)
+        assert ref.as_dict() == row
+        assert r.q_dyn == ref.q_dyn == 0.5 * 0.9 * 60.0 * 60.0
+    assert res.settings["alpha_deg"] == 7.0 and res.settings["beta_deg"] == 2.0
+    assert (res.settings["airspeed"], res.settings["rho"]) == (60.0, 0.9)
+    # a beta sweep overrides beta and keeps the flow's alpha
+    res = sweep(ac, "beta_deg", [-4.0, 4.0], flow=flow, mesh=MESH)
+    assert [(r["alpha_deg"], r["beta_deg"]) for r in res.rows] == [(7.0, -4.0), (7.0, 4.0)]
+    with pytest.raises(ValueError, match=r"values\[1\] \(beta_deg\)=40.0.*\[-30, 30\] deg"):
+        sweep(ac, "beta_deg", [0.0, 40.0], flow=flow, mesh=MESH)
+
+
+def test_sweep_mach_is_the_lattices_when_one_is_given(ac):
+    from morphgym.aero.vlm import VortexLattice
+
+    flow = FlowCondition(mach=0.3, rho=1.0)
+    res = sweep(ac, "alpha_deg", [1.0], flow=flow, mesh=MESH)
+    assert res.settings["mach"] == 0.3
+    given = sweep(ac, "alpha_deg", [1.0], flow=flow, vlm=VortexLattice(ac, mesh=MESH))
+    assert given.settings["mach"] == 0.0 and given.settings["rho"] == 1.0
+    assert given.results[0].q_dyn == 0.5 * 1.0 * 90.0 * 90.0  # rho still applies
+    assert given.rows[0]["CL"] != res.rows[0]["CL"]
+
+
+def test_sweep_labels(ac):
+    labels = SweepLabels("polar", "A polar", ["CL", "Cm"])
+    res = sweep(ac, "alpha_deg", [0.0], mesh=MESH, labels=labels)
+    assert res.labels == labels and res.labels.quantities == ("CL", "Cm")
+    assert sweep(ac, "alpha_deg", [0.0], mesh=MESH).labels == SweepLabels()
+    assert SweepLabels().quantities == COEFS
+    with pytest.raises(ValueError, match="quantities: 'CQ' unknown; allowed: CL"):
+        SweepLabels(quantities=("CL", "CQ"))
+    with pytest.raises(ValueError, match="quantities='CL': not allowed"):
+        SweepLabels(quantities="CL")
+    with pytest.raises(ValueError, match="name=3: not allowed; allowed: a string"):
+        SweepLabels(name=3)
 
 
 def test_sweep_reuses_one_lattice(ac):
@@ -169,9 +225,12 @@ def test_fig16_flat_wing_has_no_roll_or_yaw(ac):
 @pytest.mark.parametrize("beta", [0.0, -1.0])
 def test_asym_fraction_mirror_is_antisymmetric(ac, beta):
     f, th = 0.6, math.radians(30.0)
-    res = sweep(ac, "asym_fraction", [f, -f], mesh=MESH, beta_deg=beta)
+    res = sweep(ac, "asym_fraction", [f, -f], flow=FlowCondition(beta_deg=beta), mesh=MESH)
     mirror = wind_tunnel(
-        ac, beta_deg=-beta, morph={"gull_left": -f * th, "gull_right": f * th}, mesh=MESH
+        ac,
+        FlowCondition(beta_deg=-beta),
+        morph={"gull_left": -f * th, "gull_right": f * th},
+        mesh=MESH,
     )
     a = res.rows[0]
     for k in ("Cl", "Cn", "CY"):
@@ -220,7 +279,8 @@ def test_to_csv_roundtrip(ac, tmp_path):
         ({"variable": "alpha_deg", "values": [0.0], "wake": "x"}, "wake"),
         ({"variable": "alpha_deg", "values": [0.0], "base": {"nope": 0.0}}, "nope"),
         ({"variable": "asym_fraction", "values": [0.5], "theta_max_deg": 0.0}, "theta_max"),
-        ({"variable": "alpha_deg", "values": [0.0], "beta_deg": math.inf}, "beta_deg"),
+        ({"variable": "alpha_deg", "values": [0.0], "flow": {"beta_deg": 1.0}}, "flow"),
+        ({"variable": "alpha_deg", "values": [0.0], "labels": "title"}, "labels"),
     ],
 )
 def test_bad_input_raises_value_error(ac, kwargs, word):

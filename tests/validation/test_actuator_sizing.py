@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 import morphgym
-from morphgym import VortexLattice, wind_tunnel
+from morphgym import FlowCondition, VortexLattice, wind_tunnel
 from morphgym.aero.tunnel import body_velocity
 from morphgym.geometry.kinematics import point_jacobian
 
@@ -60,7 +60,9 @@ def shape(ac, gull_deg):
 
 def solve(ac, q):
     """Wind-tunnel loads and the posed panels (corners, normals) of the same solve."""
-    res = wind_tunnel(ac, airspeed=V, alpha_deg=ALPHA_DEG, morph=q, wake="body", mesh="paper")
+    res = wind_tunnel(
+        ac, FlowCondition(airspeed=V, alpha_deg=ALPHA_DEG), morph=q, wake="body", mesh="paper"
+    )
     ps = ac.panels("paper")
     posed = ac.panel_points(q, mesh="paper")
     return res, ps, posed

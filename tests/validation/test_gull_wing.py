@@ -87,9 +87,13 @@ def test_gull_morph_shape(ac):
 
 def _derivs(ac, morph):
     vlm = morphgym.VortexLattice(ac, mesh="paper")
-    r0 = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=morph, vlm=vlm)
-    ra = morphgym.wind_tunnel(ac, 90.0, 1.0, morph=morph, vlm=vlm)
-    rb = morphgym.wind_tunnel(ac, 90.0, 0.0, 1.0, morph=morph, vlm=vlm)
+    r0 = morphgym.wind_tunnel(ac, morphgym.FlowCondition(airspeed=90.0), morph=morph, vlm=vlm)
+    ra = morphgym.wind_tunnel(
+        ac, morphgym.FlowCondition(airspeed=90.0, alpha_deg=1.0), morph=morph, vlm=vlm
+    )
+    rb = morphgym.wind_tunnel(
+        ac, morphgym.FlowCondition(airspeed=90.0, beta_deg=1.0), morph=morph, vlm=vlm
+    )
     d = math.radians(1.0)
     return r0, (ra.CL - r0.CL) / d, (ra.Cm - r0.Cm) / d, (rb.Cn - r0.Cn) / d
 
@@ -112,9 +116,11 @@ def test_trims_near_30deg_gull_at_90ms(ac):
     cl = {}
     for g in (25.0, 35.0):
         m = {"gull_left": math.radians(g), "gull_right": math.radians(g)}
-        cl[g] = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=m, vlm=vlm).CL
+        cl[g] = morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0), morph=m, vlm=vlm
+        ).CL
     assert cl[35.0] < cl_need < cl[25.0]
-    r = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=REF, vlm=vlm)
+    r = morphgym.wind_tunnel(ac, morphgym.FlowCondition(airspeed=90.0), morph=REF, vlm=vlm)
     assert abs(r.Cm) < 5e-3
 
 
@@ -123,8 +129,10 @@ def test_gull_flattening_rolls_right_and_yaws_left(ac, wake):
     """Paper section IV.A.1 / Fig. 5: flattening the left wing rolls right (Cl > 0) and yaws
     the nose left (Cn < 0). (The paper's pitch-up is not reproduced: see the README.)"""
     vlm = morphgym.VortexLattice(ac, mesh="paper", wake=wake)
-    r0 = morphgym.wind_tunnel(ac, 90.0, 0.0, morph=REF, vlm=vlm)
-    r1 = morphgym.wind_tunnel(ac, 90.0, 0.0, morph={**REF, "gull_left": 0.0}, vlm=vlm)
+    r0 = morphgym.wind_tunnel(ac, morphgym.FlowCondition(airspeed=90.0), morph=REF, vlm=vlm)
+    r1 = morphgym.wind_tunnel(
+        ac, morphgym.FlowCondition(airspeed=90.0), morph={**REF, "gull_left": 0.0}, vlm=vlm
+    )
     assert r1.Cl > 1e-3
     assert r1.Cn < 0.0
     assert r1.CL > r0.CL  # the flat wing lifts more

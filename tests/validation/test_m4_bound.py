@@ -116,7 +116,9 @@ def test_max_m4_vehicle():
     ref = {"gull_left": math.radians(30.0), "gull_right": math.radians(30.0)}
 
     def wt(a=0.0, b=0.0):
-        return morphgym.wind_tunnel(ac, 90.0, a, b, morph=ref, vlm=vlm)
+        return morphgym.wind_tunnel(
+            ac, morphgym.FlowCondition(airspeed=90.0, alpha_deg=a, beta_deg=b), morph=ref, vlm=vlm
+        )
 
     d1 = math.radians(1.0)
     ra, rA, rb, rB = wt(-1.0), wt(1.0), wt(0.0, -1.0), wt(0.0, 1.0)

@@ -11,13 +11,14 @@ test_rectangular_ar8_reference_lattice and the xfailed sideslip test).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 import morphgym
-from morphgym import Aircraft, VortexLattice, wind_tunnel
+from morphgym import Aircraft, FlowCondition, VortexLattice, wind_tunnel
 from morphgym.aero.tunnel import body_velocity
 from morphgym.aircraft import BODY, Joint, MorphVariable, Planform, Reference, Section
 from morphgym.geometry.camber import zero_lift_angle_thin_airfoil
@@ -28,8 +29,8 @@ V = 10.0  # m/s; every result here is a coefficient, independent of the airspeed
 def slope(ac, key="CL", wake="body", h_deg=0.5, mach=0.0, **kw):
     """d key / d alpha (1/rad) by central difference at alpha = 0, one lattice for both."""
     vlm = VortexLattice(ac, wake=wake, mach=mach)
-    lo = getattr(wind_tunnel(ac, airspeed=V, alpha_deg=-h_deg, vlm=vlm, **kw), key)
-    hi = getattr(wind_tunnel(ac, airspeed=V, alpha_deg=h_deg, vlm=vlm, **kw), key)
+    lo = getattr(wind_tunnel(ac, FlowCondition(airspeed=V, alpha_deg=-h_deg), vlm=vlm, **kw), key)
+    hi = getattr(wind_tunnel(ac, FlowCondition(airspeed=V, alpha_deg=h_deg), vlm=vlm, **kw), key)
     return (hi - lo) / (2.0 * math.radians(h_deg))
 
 
@@ -86,7 +87,9 @@ def test_rectangular_ar8_reference_lattice(wake, ref):
     (legs along -x_b), reference values from AeroSandbox and pterasoftware on the same
     lattice (supplied with the task). Tolerance 1%."""
     ac = Aircraft.simple_wing(span=8, n_span=20, n_chord=6)
-    assert rel_err(wind_tunnel(ac, airspeed=V, alpha_deg=5, wake=wake).CL, ref) < 0.01
+    assert (
+        rel_err(wind_tunnel(ac, FlowCondition(airspeed=V, alpha_deg=5), wake=wake).CL, ref) < 0.01
+    )
 
 
 def test_geometric_incidence_equals_freestream_wake():
@@ -102,11 +105,10 @@ def test_geometric_incidence_equals_freestream_wake():
         Planform("r", BODY, right, n_span=20, n_chord=6),
     )
     pitched = Aircraft("pitched", Reference(8.0, 1.0, 8.0), planforms=pfs)
-    a = wind_tunnel(pitched, airspeed=V, alpha_deg=0.0, wake="body")
+    a = wind_tunnel(pitched, FlowCondition(airspeed=V, alpha_deg=0.0), wake="body")
     b = wind_tunnel(
         Aircraft.simple_wing(span=8, n_span=20, n_chord=6),
-        airspeed=V,
-        alpha_deg=5,
+        FlowCondition(airspeed=V, alpha_deg=5),
         wake="freestream",
     )
     for k in ("CL", "CD", "Cm"):
@@ -161,7 +163,7 @@ def test_warren12_lift_and_moment_slopes():
     Tolerance 3% (the VLM converges from above: 16x8 gives +1.8%/+2.5%)."""
     ac = warren12()
     vlm = VortexLattice(ac, wake="body")
-    r = [wind_tunnel(ac, airspeed=V, alpha_deg=a, vlm=vlm) for a in (-0.5, 0.5)]
+    r = [wind_tunnel(ac, FlowCondition(airspeed=V, alpha_deg=a), vlm=vlm) for a in (-0.5, 0.5)]
     da = 2.0 * math.radians(0.5)
     assert rel_err((r[1].CL - r[0].CL) / da, 2.743) < 0.03
     assert rel_err((r[1].Cm - r[0].Cm) / da, -3.10) < 0.03
@@ -212,7 +214,7 @@ def test_elliptic_wing_span_efficiency_and_lift_slope():
     """
     AR = 8.0
     one_row = elliptic_wing(AR, n_sections=80, n_chord=1, spacing="uniform")
-    r = wind_tunnel(one_row, airspeed=V, alpha_deg=4.0, wake="body")
+    r = wind_tunnel(one_row, FlowCondition(airspeed=V, alpha_deg=4.0), wake="body")
     e_near = r.CL**2 / (math.pi * AR * r.CD)
     assert abs(e_near - 1.0) < 0.02
     four_rows = elliptic_wing(AR, n_sections=80, n_chord=4, spacing="uniform")
@@ -264,7 +266,9 @@ def test_symmetric_configurations_have_no_lateral_loads(wake):
     tapered, cambered dihedral wing."""
 
     def check(ac):
-        r = wind_tunnel(ac, airspeed=25.0, alpha_deg=4.0, rates_b=(0.0, 0.3, 0.0), wake=wake)
+        r = wind_tunnel(
+            ac, FlowCondition(airspeed=25.0, alpha_deg=4.0, rates_b=(0.0, 0.3, 0.0)), wake=wake
+        )
         assert abs(r.CL) > 0.05
         for k in OPPOSITE:
             assert abs(getattr(r, k)) < 1e-10, (ac.name, k)
@@ -282,7 +286,7 @@ def test_mirror_image_gull_morph_gives_mirror_image_loads(wake):
     a, b = math.radians(38.0), math.radians(-12.0)
     m1 = {"gull_left": a, "gull_right": b, "ruddervon_left": 0.1, "ruddervon_right": -0.05}
     m2 = {"gull_left": b, "gull_right": a, "ruddervon_left": -0.05, "ruddervon_right": 0.1}
-    kw = dict(airspeed=25.0, alpha_deg=4.0, wake=wake)
+    kw = dict(flow=FlowCondition(airspeed=25.0, alpha_deg=4.0), wake=wake)
     assert_mirror(wind_tunnel(ac, morph=m1, **kw), wind_tunnel(ac, morph=m2, **kw))
     p1 = {"gull_left": 0.8, "gull_right": -0.3}
     p2 = {"gull_left": -0.3, "gull_right": 0.8}
@@ -293,11 +297,12 @@ def test_mirror_image_gull_morph_gives_mirror_image_loads(wake):
 def test_sideslip_mirror(wake):
     """beta and -beta on a symmetric wing give mirror-image loads (exact; tolerance 1e-9
     relative): the swept dihedral wing and the gull wing."""
-    kw = dict(airspeed=25.0, alpha_deg=4.0, wake=wake)
+    right = FlowCondition(airspeed=25.0, alpha_deg=4.0, beta_deg=5.0)
+    left = replace(right, beta_deg=-5.0)
     ac = Aircraft.simple_wing(**SWEPT_DIHEDRAL)
-    assert_mirror(wind_tunnel(ac, beta_deg=5.0, **kw), wind_tunnel(ac, beta_deg=-5.0, **kw))
+    assert_mirror(wind_tunnel(ac, right, wake=wake), wind_tunnel(ac, left, wake=wake))
     ac = gull_or_skip()
-    assert_mirror(wind_tunnel(ac, beta_deg=5.0, **kw), wind_tunnel(ac, beta_deg=-5.0, **kw))
+    assert_mirror(wind_tunnel(ac, right, wake=wake), wind_tunnel(ac, left, wake=wake))
 
 
 RECT_AR5 = dict(span=6.0, root_chord=1.2, tip_chord=1.2, n_span=8, n_chord=4)
@@ -312,7 +317,9 @@ def test_dihedral_effect_signs():
 
     def cl(**kw):
         ac = Aircraft.simple_wing(**dict(RECT_AR5, **kw))
-        return wind_tunnel(ac, airspeed=V, alpha_deg=4.0, beta_deg=2.0, wake="body").Cl
+        return wind_tunnel(
+            ac, FlowCondition(airspeed=V, alpha_deg=4.0, beta_deg=2.0), wake="body"
+        ).Cl
 
     assert abs(cl()) < 1e-10
     assert cl(dihedral_deg=8.0) < -1e-4
@@ -334,7 +341,9 @@ def test_freestream_wake_sideslip_roll_is_mesh_converged():
 
     def ratio(n_span, alpha):
         ac = Aircraft.simple_wing(**dict(RECT_AR5, n_span=n_span))
-        r = wind_tunnel(ac, airspeed=V, alpha_deg=alpha, beta_deg=2.0, wake="freestream")
+        r = wind_tunnel(
+            ac, FlowCondition(airspeed=V, alpha_deg=alpha, beta_deg=2.0), wake="freestream"
+        )
         return r.Cl / r.CL / 2.0
 
     assert abs(ratio(32, 2.0) - ratio(32, 4.0)) < 1e-3
@@ -358,7 +367,10 @@ def test_roll_damping_of_an_elliptic_wing():
     pbar = 0.01
     p = pbar * 2 * V / b
     vlm = VortexLattice(ac, wake="body")
-    cl = [wind_tunnel(ac, airspeed=V, rates_b=(s * p, 0, 0), vlm=vlm).Cl for s in (-1, 1)]
+    cl = [
+        wind_tunnel(ac, FlowCondition(airspeed=V, rates_b=(s * p, 0, 0)), vlm=vlm).Cl
+        for s in (-1, 1)
+    ]
     clp = (cl[1] - cl[0]) / (2 * pbar)
     clp_ll = -math.pi * AR / (4 * (AR + 4))
     assert clp < 0.0
@@ -393,7 +405,10 @@ def test_roll_damping_of_a_rectangular_wing_vs_lifting_line():
     pbar = 0.01
     p = pbar * 2 * V / b
     vlm = VortexLattice(ac, wake="body")
-    cl = [wind_tunnel(ac, airspeed=V, rates_b=(s * p, 0, 0), vlm=vlm).Cl for s in (-1, 1)]
+    cl = [
+        wind_tunnel(ac, FlowCondition(airspeed=V, rates_b=(s * p, 0, 0)), vlm=vlm).Cl
+        for s in (-1, 1)
+    ]
     clp = (cl[1] - cl[0]) / (2 * pbar)
     clp_ll = lifting_line_clp_rectangular(AR)
     assert clp_ll < 0.0 and clp < 0.0
@@ -426,8 +441,10 @@ def test_roll_rate_equals_equivalent_linear_twist():
     while the trailing legs stay straight along -x_b)."""
     pbar, b = 0.01, 6.0
     flat = twisted_rectangle(0.0)
-    rolling = wind_tunnel(flat, airspeed=V, rates_b=(pbar * 2 * V / b, 0, 0), wake="body")
-    twisted = wind_tunnel(twisted_rectangle(pbar), airspeed=V, wake="body")
+    rolling = wind_tunnel(
+        flat, FlowCondition(airspeed=V, rates_b=(pbar * 2 * V / b, 0, 0)), wake="body"
+    )
+    twisted = wind_tunnel(twisted_rectangle(pbar), FlowCondition(airspeed=V), wake="body")
     assert rolling.Cl < 0.0
     assert rel_err(twisted.Cl, rolling.Cl) < 0.01
 
@@ -458,8 +475,12 @@ def test_hinge_rate_equals_body_rate():
         planforms=pfs,
     )
     w = 0.7
-    a = wind_tunnel(ac, airspeed=V, alpha_deg=3.0, morph_rates={"phi": w}, wake="body")
-    r = wind_tunnel(ac, airspeed=V, alpha_deg=3.0, rates_b=(w, 0.0, 0.0), wake="body")
+    a = wind_tunnel(
+        ac, FlowCondition(airspeed=V, alpha_deg=3.0), morph_rates={"phi": w}, wake="body"
+    )
+    r = wind_tunnel(
+        ac, FlowCondition(airspeed=V, alpha_deg=3.0, rates_b=(w, 0.0, 0.0)), wake="body"
+    )
     np.testing.assert_allclose(a.F_b, r.F_b, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(a.M_b, r.M_b, rtol=1e-10, atol=1e-12)
     assert a.Cl < 0.0
@@ -476,7 +497,7 @@ def test_naca2412_zero_lift_angle_at_high_aspect_ratio():
     vlm = VortexLattice(ac, wake="body")
 
     def cl(a):
-        return wind_tunnel(ac, airspeed=V, alpha_deg=a, vlm=vlm).CL
+        return wind_tunnel(ac, FlowCondition(airspeed=V, alpha_deg=a), vlm=vlm).CL
 
     assert cl(0.0) > 0.1
     a0 = brentq(cl, -4.0, 0.0, xtol=1e-6)
