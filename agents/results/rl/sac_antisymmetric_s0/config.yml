@@ -13,10 +13,12 @@ env_kwargs:
     sideslip: 0.05
     control_rate: 0.0
     roll_rate: 0.1
+    pitch_rate: 0.1
   actuator_rate_limit_deg_s:
   - 40.0
   - 70.0
   success_roll_p2p_deg: 5.0
+  success_pitch_p2p_deg: 2.0
   success_cmd_rate_deg_s: 20.0
   success_no_stop_contact: true
   command_margin_deg: 2.0
@@ -33,14 +35,14 @@ hyperparams:
   ent_coef: auto
   policy_kwargs:
     net_arch:
-    - 256
-    - 256
+    - 128
+    - 128
     log_std_init: -3.0
     use_sde: false
 normalize:
   norm_obs: true
   norm_reward: false
-n_envs: 8
+n_envs: 16
 action_scale: null
 vec: MorphingGullWingVectorEnv
 bc: null

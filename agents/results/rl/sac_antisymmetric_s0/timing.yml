@@ -1,4 +1,4 @@
-- steps: 652464
-  steps_per_s: 230.2
-  total_steps: 652464
-  wall_s: 2834.0
+- steps: 1000000
+  steps_per_s: 368.5
+  total_steps: 1000000
+  wall_s: 2713.7
