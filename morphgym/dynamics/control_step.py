@@ -69,7 +69,7 @@ def table_diag_into(y, qc, thr, model, src, scr, out):
         out[9, a] = ws.loads[1, a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def control_step_diag(y, qc, thr, h, n_sub, model, src, scr, diag_on, out):
     """:func:`~morphgym.dynamics.fast.control_step`, then (diag_on) :func:`table_diag_into`
     at the state reached: the env's physics in one compiled call. Returns (status,

@@ -204,7 +204,7 @@ def fast_eval(y, qc, thr, act, thrust, mass, aero, env, cache):
             vec[1].copy(), vec[2].copy(), vec[3].copy(), diag, C)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def post_step(y, qc, n, lower, upper, mass):
     """Unit quaternion, hard stops, settled-actuator snap (as Simulator._post_step).
 
@@ -238,7 +238,7 @@ def rk4_sum_into(y, k1, k2, k3, k4, h, out):
         out[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rk4_into(y, qc, thr, h, model, basis, scr):
     """One classic RK4 step of :func:`rhs_into` into scr.y_new, then :func:`post_step`.
     scr.ks: (5, ny) scratch (k1..k4 and the stage state)."""
@@ -293,7 +293,7 @@ def outside(y, limits, wind_e):
     return _BETA if abs(math.degrees(beta)) > limits.beta_max_deg else OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _checked_step(y, qc, thr, h, model, basis, scr):
     """One RK4 step of y in place, then the checks every step gets: the status OK;
     DIVERGED, a non-finite state (y left as it was); or the envelope bound y broke

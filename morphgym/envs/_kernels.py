@@ -336,7 +336,7 @@ def _post_row(code, done, da_sq, t_prev, k, cmd, a_c, arrays, task, settings):
     return pcode, r, t, psi_ref, r_ref
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fused_step(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings, model, src, scr):
     """The env's whole control step in one compiled call (constant wind):
     :func:`command_into` of action by cmap (a :class:`CommandMap`) into a_c and cmd,
