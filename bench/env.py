@@ -606,22 +606,24 @@ def _run(code, env):
 
 
 def cold_start(workers: int) -> dict:
-    """First gym.make + reset + step in a new process on an empty numba cache (cold), then
-    again (warm); then ``workers`` SubprocVecEnv workers started together on another empty
-    cache, counting the compile notices (the file lock makes it one)."""
+    """First gym.make + reset + step in a new process on empty numba and morphgym caches
+    (cold: the kernels compile and the aero table is built), then again (warm); then
+    ``workers`` SubprocVecEnv workers started together on other empty caches, counting
+    the compile notices (the file lock makes it one)."""
     import os
     import tempfile
 
     out = {}
-    with tempfile.TemporaryDirectory() as d:
-        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+    with tempfile.TemporaryDirectory() as d, tempfile.TemporaryDirectory() as m:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d, MORPHGYM_CACHE_DIR=m)
         for label in ("cold_s", "warm_s"):
             r = _run(_START, env)
             out[label] = float(r.stdout.split()[-1])
             out[label.replace("_s", "_notice")] = "compiling" in r.stderr
             print(label, out[label], flush=True)
-    with tempfile.TemporaryDirectory() as d:
-        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+    out["caches"] = "numba and morphgym (aero table) both empty"
+    with tempfile.TemporaryDirectory() as d, tempfile.TemporaryDirectory() as m:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d, MORPHGYM_CACHE_DIR=m)
         r = _run(_WORKERS.format(n=workers), env)
         out[f"cold_{workers}_workers_s"] = float(r.stdout.split()[-1])
         out[f"cold_{workers}_workers_notices"] = r.stderr.count("morphgym: compiling")

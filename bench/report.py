@@ -529,8 +529,14 @@ def section_cold(s: Source | None) -> list[str]:
     out += [
         dated(s),
         "",
-        "The first `import morphgym` + `gym.make` + `reset` + `step` in a new process on an "
-        "empty numba cache (`NUMBA_CACHE_DIR`), then again in another process:",
+        "The first `import morphgym` + `gym.make` + `reset` + `step` in a new process on "
+        + (
+            "empty numba and morphgym caches (`NUMBA_CACHE_DIR`, `MORPHGYM_CACHE_DIR`: the "
+            "kernels compile and the aero table is built)"
+            if d.get("caches")
+            else "an empty numba cache (`NUMBA_CACHE_DIR`)"
+        )
+        + ", then again in another process:",
         "",
         "| | seconds | compile notice |",
         "| --- | --- | --- |",
@@ -555,6 +561,7 @@ def section_cold(s: Source | None) -> list[str]:
 # the stages a configuration compiles (morphgym.warmup.env_stages)
 STAGE_USE = {"lattice": "every env", "trim": "every env",
              "environment": "every env (with the aero table)",
+             "stepwise env": "an env with turbulence",
              "batched env": "the batched env (`train.py --vec batched`)",
              "exact path": '`aero="exact"`, `integrator="rkm"`'}  # fmt: skip
 

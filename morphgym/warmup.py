@@ -311,8 +311,26 @@ def _stages():
         morphgym.trim(ac, 90.0, mesh="coarse")
 
     def env():
-        # the env's reset (start state, observation) and its step: fused in one call,
-        # or as separate calls (turbulence), on both action layouts
+        # the env's reset (start state, observation) and its step fused in one call, on
+        # both action layouts
+        import numpy as np
+
+        from morphgym.envs import _kernels as K
+
+        for actuation, gull in (("independent", None), ("antisymmetric", 0.0)):
+            p = _env_parts(actuation, gull)
+            n, y, par, task = p["n"], p["y"], p["par"], p["task"]
+            K.observe_into(y, n, par, 0.0, 0.0, task, p["prev"], p["obs"], p["aux"])
+            a_in = np.full(p["na"], 0.1)
+            for k in (1, 2):  # the records as plain tuples, as the env passes them
+                settings = K.StepSettings(0.02, p["stepper"].h, 1, k == 2)
+                K.fused_step_packed(a_in, p["a"], p["cmd"], 0.02 * (k - 1), k,
+                                    tuple(p["arrays"]), tuple(p["cmap"]), tuple(task),
+                                    tuple(settings), p["packed"])  # fmt: skip
+
+    def stepwise():
+        # the env's step as separate calls (commands, physics, observation and reward),
+        # which it takes when the wind changes within the episode (turbulence)
         import numpy as np
 
         from morphgym.envs import _kernels as K
@@ -321,7 +339,6 @@ def _stages():
         for actuation, gull in (("independent", None), ("antisymmetric", 0.0)):
             p = _env_parts(actuation, gull)
             n, y, stp, par, task = p["n"], p["y"], p["stepper"], p["par"], p["task"]
-            K.observe_into(y, n, par, 0.0, 0.0, task, p["prev"], p["obs"], p["aux"])
             a_in = np.full(p["na"], 0.1)
             for diag_on in (False, True):
                 da_sq = K.command_into(a_in, p["q_trim"], p["B"], p["q_lo"], p["q_hi"],
@@ -330,11 +347,6 @@ def _stages():
                 stp.step_diag(y, p["cmd"][:n], p["cmd"][n], 1, p["diag"], diag_on)
                 par[K.P_DASQ] = da_sq
                 K.post_step_into(y, n, par, task, p["a"], p["obs"], p["aux"], p["terms"])
-            for k in (1, 2):  # the records as plain tuples, as the env passes them
-                settings = K.StepSettings(0.02, stp.h, 1, k == 2)
-                K.fused_step_packed(a_in, p["a"], p["cmd"], 0.02 * (k - 1), k,
-                                    tuple(p["arrays"]), tuple(p["cmap"]), tuple(task),
-                                    tuple(settings), p["packed"])  # fmt: skip
 
     def batched():
         # the batched env's numba-parallel step is a kernel of its own (~40 s to compile),
@@ -403,12 +415,14 @@ def _stages():
             st = sim.step(st, c, 0.02)
             sim.fast.diagnostics(st.vector(), c[:n], float(c[n]))  # step_diagnostics=True
 
-    return [("lattice", tunnel), ("trim", trim), ("environment", env), ("batched env", batched),
+    return [("lattice", tunnel), ("trim", trim), ("environment", env),
+            ("stepwise env", stepwise), ("batched env", batched),
             ("exact path", exact)]  # fmt: skip
 
 
 # what an env needs compiled before its first step (the batched env adds "batched env",
-# aero="exact" and integrator="rkm" add "exact path")
+# aero="exact" and integrator="rkm" add "exact path", and an episode with turbulence
+# "stepwise env", at its reset)
 ENV_STAGES = ("lattice", "trim", "environment")
 # seconds each stage took to compile on an idle 2-core machine, measured with
 # `python -m morphgym.warmup --recompile --times --json bench/results/warmup_stages.json`
@@ -417,9 +431,13 @@ STAGE_SECONDS = {"lattice": 21, "trim": 20, "environment": 82, "batched env": 54
                  "exact path": 24}  # fmt: skip
 
 
-def env_stages(aero: str = "table", integrator: str = "rk4", batched: bool = False) -> tuple:
-    """The stages an env of these settings needs compiled before its first step."""
+def env_stages(
+    aero: str = "table", integrator: str = "rk4", batched: bool = False, stepwise: bool = False
+) -> tuple:
+    """The stages an env of these settings needs compiled before its first step
+    (``stepwise``: its step as separate calls, taken with turbulence)."""
     extra = ("exact path",) if aero == "exact" or integrator == "rkm" else ()
+    extra += ("stepwise env",) if stepwise else ()
     return ENV_STAGES + extra + (("batched env",) if batched else ())
 
 

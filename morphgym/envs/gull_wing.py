@@ -181,8 +181,9 @@ class MorphingGullWingEnv(gym.Env):
 
         from morphgym.warmup import ensure_compiled, env_stages
 
-        # a one-line notice while this configuration's kernels compile (first run only)
-        ensure_compiled(need=env_stages(aero, integrator))
+        # a one-line notice while this configuration's kernels compile (first run only);
+        # turbulence steps by separate calls, the rest by the fused one
+        ensure_compiled(need=env_stages(aero, integrator, stepwise=self.w20 > 0))
 
         self.ac, self._ac_key = load_env_aircraft(aircraft, mesh, self.actuator_rate_limit)
         self.mesh = mesh

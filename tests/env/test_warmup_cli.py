@@ -20,7 +20,7 @@ def test_warmup_command_runs_every_stage_and_exits():
         timeout=900,
     )
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "[5/5]" in r.stderr and "done in" in r.stderr, r.stderr[-2000:]
+    assert "[6/6]" in r.stderr and "done in" in r.stderr, r.stderr[-2000:]
 
 
 def test_stale_numba_cache_is_cleared_with_a_new_code_key(tmp_path):
@@ -47,8 +47,9 @@ def test_stale_numba_cache_is_cleared_with_a_new_code_key(tmp_path):
 
 def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
     """After the warm-up, a new process's batched env (its numba-parallel step, ~40 s to
-    compile) and the env's aero="exact" path load their kernels from the cache: before
-    they were not in the warm-up's workload, and their first step compiled silently."""
+    compile), the env's aero="exact" path and its turbulent step (separate calls) load
+    their kernels from the cache: before they were not in the warm-up's workload, and
+    their first step compiled silently."""
     code = (
         "import numpy as np, gymnasium as gym, morphgym\n"
         "from morphgym.envs import _kernels as K\n"
@@ -60,7 +61,11 @@ def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
         "e = gym.make('MorphingGullWing-v0', aero='exact')\n"
         "e.reset(seed=1)\n"
         "for _ in range(3): e.step(np.full(5, 0.2, np.float32))\n"
-        "fs = (K.fused_steps_batch, K.batch_books, K.vector_info_rows, F.rk4_run_moving)\n"
+        "e = gym.make('MorphingGullWing-v0', turbulence='moderate')\n"
+        "e.reset(seed=1)\n"
+        "for _ in range(3): e.step(np.full(5, 0.2, np.float32))\n"
+        "fs = (K.fused_steps_batch, K.batch_books, K.vector_info_rows, F.rk4_run_moving,\n"
+        "      K.command_into, K.post_step_into)\n"
         "print(sum(f.stats.cache_hits.total() for f in fs),"
         " sum(f.stats.cache_misses.total() for f in fs))\n"
     )
@@ -68,7 +73,7 @@ def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
                        timeout=900)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
     hits, misses = map(int, r.stdout.split()[-2:])
-    assert misses == 0 and hits >= 4, (hits, misses, r.stderr[-2000:])
+    assert misses == 0 and hits >= 6, (hits, misses, r.stderr[-2000:])
 
 
 def test_force_keeps_the_cache_and_recompile_drops_it(tmp_path, monkeypatch):

@@ -293,6 +293,7 @@ def test_only_the_stages_asked_for_compile(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="need=.*unknown stage 'lattic'"):
         warmup.ensure_compiled(stages=stages, need=("lattic",))
     assert warmup.env_stages() == warmup.ENV_STAGES
+    assert warmup.env_stages(stepwise=True) == (*warmup.ENV_STAGES, "stepwise env")
     assert warmup.env_stages("exact", batched=True) == (*warmup.ENV_STAGES, "exact path",
                                                          "batched env")  # fmt: skip
 
