@@ -427,8 +427,8 @@ ENV_STAGES = ("lattice", "trim", "environment")
 # seconds each stage took to compile on an idle 2-core machine, measured with
 # `python -m morphgym.warmup --recompile --times --json bench/results/warmup_stages.json`
 # (2026-12-24; docs/performance.md); the notice sums the ones it runs
-STAGE_SECONDS = {"lattice": 21, "trim": 20, "environment": 82, "batched env": 54,
-                 "exact path": 24}  # fmt: skip
+STAGE_SECONDS = {"lattice": 17, "trim": 16, "environment": 54, "stepwise env": 5,
+                 "batched env": 41, "exact path": 23}  # fmt: skip
 
 
 def env_stages(

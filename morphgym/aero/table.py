@@ -329,7 +329,13 @@ class _Pool:
     with a progress bar."""
 
     def __init__(self, aircraft, mesh, workers, progress, label):
-        self.workers = max(1, int(workers))
+        import multiprocessing as mp
+
+        # a daemonic process may not start children: the workers of SubprocVecEnv and
+        # gymnasium's AsyncVectorEnv are daemons, and on a new machine their first env
+        # builds the table, so they build it in-process
+        daemon = mp.current_process().daemon
+        self.workers = 1 if daemon else max(1, int(workers))
         self.progress = progress
         self.label = label
         self.n_bases = 0
@@ -337,8 +343,6 @@ class _Pool:
             _worker_init(aircraft, mesh)
             self.pool = None
         else:
-            import multiprocessing as mp
-
             ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
             self.pool = ctx.Pool(self.workers, _worker_init, (aircraft, mesh))
 
@@ -655,7 +659,7 @@ class AeroTable:
             "mesh": repr(mesh),
             "n_bases": int(n_built),
             "build_s": time.perf_counter() - t0,
-            "workers": int(workers),
+            "workers": pool.workers,  # in-process (1) in a daemonic process
             "pid": os.getpid(),
             "grid_nodes": [len(g) for g in grids],
             "grid_err": gerr,

@@ -142,6 +142,32 @@ def test_cache_built_once_by_concurrent_processes_and_rebuilt_when_stale(tmp_pat
     assert key == res[0][1] and np.array_equal(Q, res[0][2])
 
 
+def _daemon_build(args):
+    d, q = args
+    os.environ["MORPHGYM_CACHE_DIR"] = d
+    # workers=2, as a table built on first use asks for on a 2-core machine
+    t = AeroTable.for_aircraft(
+        morphgym.load_aircraft("gull_wing"), "coarse", tol=0.05, n0=3, workers=2, progress=False
+    )
+    return t.meta["workers"], t.basis(q, 1.0)[0]
+
+
+def test_table_builds_inside_a_daemonic_worker(tmp_path, ac, monkeypatch):
+    """SubprocVecEnv's and AsyncVectorEnv's workers are daemons, which may not start
+    processes: a first env in one of them, on an empty cache, builds the table
+    in-process (it stopped with "daemonic processes are not allowed to have children"),
+    and the table is the one a pool of workers builds."""
+    q = ac.morph_vector(None) + 0.01
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:  # a Pool's workers are daemons
+        workers, Q = pool.map(_daemon_build, [(str(tmp_path / "a"), q)])[0]
+    assert workers == 1
+    monkeypatch.setenv("MORPHGYM_CACHE_DIR", str(tmp_path / "b"))
+    t = AeroTable.for_aircraft(ac, "coarse", tol=0.05, n0=3, workers=2, progress=False)
+    assert t.meta["workers"] == 2
+    assert np.array_equal(Q, t.basis(q, 1.0)[0])
+
+
 def test_cache_dir_env(monkeypatch, tmp_path):
     monkeypatch.setenv("MORPHGYM_CACHE_DIR", str(tmp_path / "x"))
     assert cache_dir() == tmp_path / "x"
