@@ -12,7 +12,9 @@ Conditions (MorphingGullWing-v1, the default turns):
 - ``max_m4``: the other bundled aircraft, ``gull_wing_max_m4``.
 
 The controllers are designed on the nominal vehicle; a policy (``--model NAME=PATH``)
-flies on its own env id with these kwargs over its training's.
+flies on its own env id and settings, with every perturbation (turbulence, mass and
+inertia scaling, sensor noise, the aircraft) as the condition sets it and the others at
+their defaults (``NOMINAL``), whatever it trained with.
 
     python scripts/robustness.py --layout antisymmetric
     python scripts/robustness.py --agents lqr pid --model ppo=runs/x/model.zip
@@ -31,6 +33,10 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
+# the perturbation kwargs at their defaults: every condition sets all of them, so that a
+# policy trained under one (say, with sensor noise) is flown without it elsewhere
+NOMINAL = {"turbulence": "task", "mass_scale_range": None, "inertia_scale_range": None,
+           "sensor_noise": 0.0, "aircraft": "gull_wing"}  # fmt: skip
 CONDITIONS = {
     "nominal": {},
     "turbulence": {"turbulence": "moderate"},
@@ -63,7 +69,7 @@ def main(argv=None) -> int:
     specs += [f"model:{m.split('=', 1)[1]}" for m in a.model]
     res: dict = {}
     for cond in a.conditions:
-        kw = {"actuation": a.layout, **CONDITIONS[cond]}
+        kw = {"actuation": a.layout, **NOMINAL, **CONDITIONS[cond]}
         r = evaluate(specs, a.episodes, seed, kw, diagnostics=False)
         res[cond] = {n: {k: v[k] for k in ("strict_success_rate", "strict_success_ci95",
                                             "roll_p2p_deg", "stop_contact_episodes",
