@@ -130,7 +130,7 @@ all seven runs; the slowest rounds fell in the machine's slow phases, where Pend
 fell to 6,171-6,472. With `step_diagnostics=True` one env was above 5,000 in 6 of 7 runs,
 the batched env above 15,000 in 5 of 7."""
 RECORDED_COLD_NOTE = (
-    "In a fresh clone on the same machine, `make test`'s warm-up (all five stages) took 192 s "
+    "In a fresh clone on the same machine, `make test`'s warm-up (all six stages) took 152 s "
     "(2026-12-24)."
 )
 # as reported for a 2-core machine, not re-measured here
