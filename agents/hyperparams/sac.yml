@@ -33,9 +33,9 @@ MorphingGullWing-v0:
 # (rate actions at 10 Hz, 35 s episodes, the same reward; docs/rl.md):
 #   python train.py --algo sac --env MorphingGullWing-v1 --vec batched --seed 0
 # 16 batched envs, two gradient steps per 16 env steps (one per 8), 1M env steps.
-# SAC on this CPU is bound by its updates: one gradient step of batch 256 costs 21 ms
-# on a 256x256 network and 12 ms on 128x128 (one idle core, bench/sac_update.py), so the
-# 125k updates of 1M steps take about 25 min on 128x128 against 44 min on 256x256.
+# SAC on this CPU is bound by its updates: one gradient step of batch 256 costs 19.4 ms
+# on a 256x256 network and 9.6 ms on 128x128 (bench/results/sac_update.txt), so the
+# 125k updates of 1M steps take about 20 min on 128x128 against 40 min on 256x256.
 MorphingGullWing-v1:
   n_envs: 16
   n_timesteps: !!float 1e6
