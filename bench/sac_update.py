@@ -72,8 +72,15 @@ def main(argv=None) -> int:
           f"{stand_in.action_space.shape}; the YAML's run makes {updates:,.0f} updates; "
           f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
     pend = gym.make("Pendulum-v1")
+    archs = []
     for arch_s in args.arch:
-        arch = [int(a) for a in arch_s.split(",")]
+        try:
+            archs.append([int(a) for a in arch_s.split(",")])
+        except ValueError:
+            ap.error(f"--arch {arch_s!r}: expected layer sizes like 256,256")
+        if min(archs[-1]) < 1:
+            ap.error(f"--arch {arch_s!r}: layer sizes must be >= 1")
+    for arch in archs:
         ms = ms_per_update(stand_in, arch, args.batch, args.steps)
         ref = ms_per_update(pend, arch, args.batch, args.steps)
         print(f"  net {arch}: {ms:6.2f} ms per update (Pendulum-v1 {ref:6.2f}, ratio "

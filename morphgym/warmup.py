@@ -291,6 +291,13 @@ def _env_parts(actuation: str = "independent", trim_gull_deg=None):
     return p
 
 
+def _both_layouts():
+    """:func:`_env_parts` of each action layout (the antisymmetric one trimmed about the
+    flat wing, as its env is)."""
+    for actuation, gull in (("independent", None), ("antisymmetric", 0.0)):
+        yield _env_parts(actuation, gull)
+
+
 def _stages():
     """The work that compiles every kernel the environment and the simulator use, by
     calling them (the env's and the batched env's kernels on arrays of their shapes and
@@ -317,8 +324,7 @@ def _stages():
 
         from morphgym.envs import _kernels as K
 
-        for actuation, gull in (("independent", None), ("antisymmetric", 0.0)):
-            p = _env_parts(actuation, gull)
+        for p in _both_layouts():
             n, y, par, task = p["n"], p["y"], p["par"], p["task"]
             K.observe_into(y, n, par, 0.0, 0.0, task, p["prev"], p["obs"], p["aux"])
             a_in = np.full(p["na"], 0.1)
@@ -336,8 +342,7 @@ def _stages():
         from morphgym.envs import _kernels as K
         from morphgym.envs.actions import THROTTLE_SCALE
 
-        for actuation, gull in (("independent", None), ("antisymmetric", 0.0)):
-            p = _env_parts(actuation, gull)
+        for p in _both_layouts():
             n, y, stp, par, task = p["n"], p["y"], p["stepper"], p["par"], p["task"]
             a_in = np.full(p["na"], 0.1)
             for diag_on in (False, True):

@@ -14,7 +14,7 @@ Conditions (MorphingGullWing-v1, the default turns):
 The controllers are designed on the nominal vehicle; a policy (``--model NAME=PATH``)
 flies on its own env id and settings, with every perturbation (turbulence, mass and
 inertia scaling, sensor noise, the aircraft) as the condition sets it and the others at
-their defaults (``NOMINAL``), whatever it trained with.
+their defaults (:func:`nominal`), whatever it trained with.
 
     python scripts/robustness.py --layout antisymmetric
     python scripts/robustness.py --agents lqr pid --model ppo=runs/x/model.zip
@@ -33,10 +33,6 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-# the perturbation kwargs at their defaults: every condition sets all of them, so that a
-# policy trained under one (say, with sensor noise) is flown without it elsewhere
-NOMINAL = {"turbulence": "task", "mass_scale_range": None, "inertia_scale_range": None,
-           "sensor_noise": 0.0, "aircraft": "gull_wing"}  # fmt: skip
 CONDITIONS = {
     "nominal": {},
     "turbulence": {"turbulence": "moderate"},
@@ -44,6 +40,18 @@ CONDITIONS = {
     "sensor_noise": {"sensor_noise": 0.02},
     "max_m4": {"aircraft": "gull_wing_max_m4"},
 }
+
+
+def nominal() -> dict:
+    """Every kwarg a condition perturbs, at the env's default (EnvConfig's): each condition
+    sets all of them, so that a policy trained under one (say, with sensor noise) is
+    flown without it elsewhere."""
+    import dataclasses
+
+    from morphgym.envs.config import EnvConfig
+
+    names = {k for kw in CONDITIONS.values() for k in kw}
+    return {f.name: f.default for f in dataclasses.fields(EnvConfig) if f.name in names}
 
 
 def main(argv=None) -> int:
@@ -68,8 +76,9 @@ def main(argv=None) -> int:
     specs = [f"controller:{c}" for c in a.agents]
     specs += [f"model:{m.split('=', 1)[1]}" for m in a.model]
     res: dict = {}
+    defaults = nominal()
     for cond in a.conditions:
-        kw = {"actuation": a.layout, **NOMINAL, **CONDITIONS[cond]}
+        kw = {"actuation": a.layout, **defaults, **CONDITIONS[cond]}
         r = evaluate(specs, a.episodes, seed, kw, diagnostics=False)
         res[cond] = {n: {k: v[k] for k in ("strict_success_rate", "strict_success_ci95",
                                             "roll_p2p_deg", "stop_contact_episodes",
