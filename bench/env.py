@@ -607,7 +607,8 @@ def _run(code, env):
 
 def cold_start(workers: int) -> dict:
     """First gym.make + reset + step in a new process on empty numba and morphgym caches
-    (cold: the kernels compile and the aero table is built), then again (warm); then
+    (cold: the kernels compile, on two CPUs in two processes; the default aircraft's aero
+    table is the package's bundled one, as on a fresh install), then again (warm); then
     ``workers`` SubprocVecEnv workers started together on other empty caches, counting
     the compile notices (the file lock makes it one)."""
     import os
@@ -621,7 +622,7 @@ def cold_start(workers: int) -> dict:
             out[label] = float(r.stdout.split()[-1])
             out[label.replace("_s", "_notice")] = "compiling" in r.stderr
             print(label, out[label], flush=True)
-    out["caches"] = "numba and morphgym (aero table) both empty"
+    out["caches"] = "numba and morphgym (aero table) both empty; the bundled table used"
     with tempfile.TemporaryDirectory() as d, tempfile.TemporaryDirectory() as m:
         env = dict(os.environ, NUMBA_CACHE_DIR=d, MORPHGYM_CACHE_DIR=m)
         r = _run(_WORKERS.format(n=workers), env)

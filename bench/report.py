@@ -130,8 +130,8 @@ all seven runs; the slowest rounds fell in the machine's slow phases, where Pend
 fell to 6,171-6,472. With `step_diagnostics=True` one env was above 5,000 in 6 of 7 runs,
 the batched env above 15,000 in 5 of 7."""
 RECORDED_COLD_NOTE = (
-    "In a fresh clone on the same machine, `make test`'s warm-up (all six stages) took 152 s "
-    "(2026-12-24)."
+    "`python -m morphgym.warmup --recompile` (all seven stages, in two processes) took 90 s "
+    "on the same machine, idle (2026-12-24), against 158 s for its stages in turn."
 )
 # as reported for a 2-core machine, not re-measured here
 PEERS = (
@@ -532,7 +532,8 @@ def section_cold(s: Source | None) -> list[str]:
         "The first `import morphgym` + `gym.make` + `reset` + `step` in a new process on "
         + (
             "empty numba and morphgym caches (`NUMBA_CACHE_DIR`, `MORPHGYM_CACHE_DIR`: the "
-            "kernels compile and the aero table is built)"
+            "kernels compile; the default aircraft's aero table is the one bundled with the "
+            "package)"
             if d.get("caches")
             else "an empty numba cache (`NUMBA_CACHE_DIR`)"
         )
@@ -559,7 +560,7 @@ def section_cold(s: Source | None) -> list[str]:
 
 
 # the stages a configuration compiles (morphgym.warmup.env_stages)
-STAGE_USE = {"lattice": "every env", "trim": "every env",
+STAGE_USE = {"hard stops": "every env", "lattice": "every env", "trim": "every env",
              "environment": "every env (with the aero table)",
              "stepwise env": "an env with turbulence",
              "batched env": "the batched env (`train.py --vec batched`)",
@@ -574,7 +575,11 @@ def section_stages(s: Source | None) -> list[str]:
     st = d.get("stages_s") or {}
     if not st:
         return []
-    one = sum(st.get(k, 0.0) for k in ("lattice", "trim", "environment"))
+    from morphgym.warmup import ENV_STAGES, HELPER_STAGES
+
+    one = sum(st.get(k, 0.0) for k in ENV_STAGES)
+    beside = [k for k in ENV_STAGES if k in HELPER_STAGES]
+    here = [k for k in ENV_STAGES if k not in HELPER_STAGES]
     out = [
         "#### The warm-up's stages",
         "",
@@ -586,10 +591,13 @@ def section_stages(s: Source | None) -> list[str]:
         "| stage | compiled for | seconds |",
         "| --- | --- | --- |",
         *(f"| {k} | {STAGE_USE.get(k, '')} | {g(v, 1)} |" for k, v in st.items()),
-        f"| all | `python -m morphgym.warmup` | {g(d.get('total_s'), 1)} |",
+        f"| all, in turn | `python -m morphgym.warmup --times` | {g(d.get('total_s'), 1)} |",
         "",
-        f"A single env's first process compiles {g(one, 0)} s of them (lattice, trim and "
-        "environment).",
+        f"A single env needs {', '.join(ENV_STAGES)}: {g(one, 0)} s in turn. Given two "
+        f"CPUs its first process compiles {', '.join(here)} "
+        f"({g(sum(st.get(k, 0.0) for k in here), 0)} s) while a second process compiles "
+        f"{', '.join(beside)} ({g(sum(st.get(k, 0.0) for k in beside), 0)} s): the cold "
+        "start above.",
         "",
     ]
     return out

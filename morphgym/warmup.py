@@ -19,6 +19,15 @@ and this one do not import each other's. It runs in named stages, and compiles o
 ones a caller needs (:data:`ENV_STAGES` for an env; the batched env and the exact
 aero paths add theirs): each stage has a stamp of its own, so a user who never makes a
 batched env never waits for its kernels. ``python -m morphgym.warmup`` runs them all.
+
+Given two CPUs the stages of :data:`HELPER_STAGES` (the hard stops, the lattice, the
+trim, the exact path) compile in a second process (``python -m morphgym.warmup
+--stages-only ...``) while this one compiles the env's own: numba's cache is per
+function, so a kernel the second process wrote is loaded, not compiled, where the env's
+step calls it. The env's stages build on the bundled aero table and a level-flight
+state, not a trim, so they never wait for the second process (a kernel it has not yet
+written is compiled here too); if that process fails, this one compiles its stages
+after a notice. ``MORPHGYM_WARMUP_PROCESSES=1`` keeps every stage in one process.
 """
 
 from __future__ import annotations
@@ -242,11 +251,13 @@ def _file_lock(path: Path):
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
-def _env_parts(actuation: str = "independent", trim_gull_deg=None):
+def _env_parts(actuation: str = "independent"):
     """What the env's compiled step is called with, made without an env: the bundled
-    aircraft, its trim and its Simulator on the env's default mesh, and the arrays of
-    one episode (the shapes and dtypes of the env's own, for one compile of each
-    kernel). Returns a dict of them."""
+    aircraft and its Simulator on the env's default mesh (its table the bundled one), a
+    level-flight state at 90 m/s and the arrays of one episode (the shapes and dtypes of
+    the env's own, for one compile of each kernel). Returns a dict of them. No trim: the
+    values do not matter to the compiler, and the env's stages then need neither the
+    lattice's nor the trim's kernels (a second process compiles those meanwhile)."""
     import numpy as np
 
     import morphgym
@@ -255,16 +266,17 @@ def _env_parts(actuation: str = "independent", trim_gull_deg=None):
     from morphgym.envs.actions import ACTION_NAMES, MORPH, THROTTLE_SCALE, command_matrix
     from morphgym.envs.episode import EpisodeRecord
     from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile
-    from morphgym.envs.vehicle import env_trim, morph_levers
+    from morphgym.envs.vehicle import morph_levers
+    from morphgym.sim import State
 
     mesh, key = "coarse", ("name", "gull_wing")
     ac = morphgym.load_aircraft("gull_wing")
-    tr = env_trim(ac, key, mesh, 90.0, trim_gull_deg, (90.0, 90.0))
+    start = State.flight(ac, 90.0, alpha_deg=2.0, R_e=(0.0, 0.0, -1000.0), throttle=0.3)
     sim = morphgym.Simulator(ac, integrator="rk4", dt=0.02, mesh=mesh, fast_aero="table")
     stepper = sim.fast.stepper
     sim.fast.set_envelope(sim.envelope)
     n, na = ac.n_morph, len(ACTION_NAMES[actuation])
-    y = tr.state.vector().copy()
+    y = start.vector().copy()
     q_lo, q_hi = ac.q_lower.copy(), ac.q_upper.copy()
     buf = np.empty(na + n + 1)
     par = np.zeros(K.N_PAR)
@@ -273,7 +285,7 @@ def _env_parts(actuation: str = "independent", trim_gull_deg=None):
     par[K.P_MAXRATIO] = np.inf
     p = {
         "sim": sim, "stepper": stepper, "packed": pack_step_model(stepper), "n": n, "na": na,
-        "y": y, "q_trim": tr.state.q_cmd.copy(), "thr_trim": float(tr.state.throttle),
+        "y": y, "q_trim": start.q_cmd.copy(), "thr_trim": float(start.throttle),
         "B": command_matrix(actuation, [ac.morph_names.index(m) for m in MORPH], n),
         "q_lo": q_lo, "q_hi": q_hi, "q_mid": 0.5 * (q_lo + q_hi), "q_half": 0.5 * (q_hi - q_lo),
         "lever": morph_levers(ac, key, mesh),
@@ -292,16 +304,25 @@ def _env_parts(actuation: str = "independent", trim_gull_deg=None):
 
 
 def _both_layouts():
-    """:func:`_env_parts` of each action layout (the antisymmetric one trimmed about the
-    flat wing, as its env is)."""
-    for actuation, gull in (("independent", None), ("antisymmetric", 0.0)):
-        yield _env_parts(actuation, gull)
+    """:func:`_env_parts` of each action layout."""
+    for actuation in ("independent", "antisymmetric"):
+        yield _env_parts(actuation)
 
 
 def _stages():
     """The work that compiles every kernel the environment and the simulator use, by
     calling them (the env's and the batched env's kernels on arrays of their shapes and
     dtypes: tests/env/test_warmup_cli.py checks that an env then compiles nothing)."""
+
+    def stops():
+        # the hard stops (plastic impact at fixed momentum, ~10 s of the env's compile):
+        # first in the second process, which has them cached before the env's stage
+        # reaches them
+        from morphgym.dynamics.actuators import hard_stops
+
+        p = _env_parts()
+        act = p["sim"].fast.model.act
+        hard_stops(p["y"].copy(), p["n"], act.lower, act.upper, p["sim"].fast.mass)
 
     def tunnel():
         import morphgym
@@ -420,7 +441,7 @@ def _stages():
             st = sim.step(st, c, 0.02)
             sim.fast.diagnostics(st.vector(), c[:n], float(c[n]))  # step_diagnostics=True
 
-    return [("lattice", tunnel), ("trim", trim), ("environment", env),
+    return [("hard stops", stops), ("lattice", tunnel), ("trim", trim), ("environment", env),
             ("stepwise env", stepwise), ("batched env", batched),
             ("exact path", exact)]  # fmt: skip
 
@@ -428,12 +449,16 @@ def _stages():
 # what an env needs compiled before its first step (the batched env adds "batched env",
 # aero="exact" and integrator="rkm" add "exact path", and an episode with turbulence
 # "stepwise env", at its reset)
-ENV_STAGES = ("lattice", "trim", "environment")
+ENV_STAGES = ("hard stops", "lattice", "trim", "environment")
+# the stages a second process compiles while this one compiles the env's (they share
+# few kernels with them: the exact lattice, the trim, RK-Merson), when two CPUs are free
+HELPER_STAGES = ("hard stops", "lattice", "trim", "exact path")
 # seconds each stage took to compile on an idle 2-core machine, measured with
 # `python -m morphgym.warmup --recompile --times --json bench/results/warmup_stages.json`
-# (2026-12-24; docs/performance.md); the notice sums the ones it runs
-STAGE_SECONDS = {"lattice": 17, "trim": 16, "environment": 54, "stepwise env": 5,
-                 "batched env": 41, "exact path": 23}  # fmt: skip
+# (2026-12-24; docs/performance.md); the notice gives the larger of the sums of the
+# stages each process runs
+STAGE_SECONDS = {"hard stops": 25, "lattice": 15, "trim": 10, "environment": 40,
+                 "stepwise env": 5, "batched env": 40, "exact path": 23}  # fmt: skip
 
 
 def env_stages(
@@ -500,24 +525,41 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None, need=None) ->
                 clear_stale_cache()
             _drop_stamps()
             _write_stamp(stamp)
+        beside = _helper_split(run) if real else []
+        mine = [st for st in run if st[0] not in beside]
         if not quiet:
-            est = sum(STAGE_SECONDS.get(nm, 0) for nm, _ in run)
+            est = max(sum(STAGE_SECONDS.get(nm, 0) for nm, _ in mine),
+                      sum(STAGE_SECONDS.get(nm, 0) for nm in beside))  # fmt: skip
             about = f"about {est} s" if est else "a while"
+            two = f", {', '.join(beside)} in a second process" if beside else ""
             out.write(
                 f"morphgym: compiling numba kernels, first run only ({about} on an idle "
-                "2-core machine; `python -m morphgym.warmup` does it ahead):"
+                f"2-core machine{two}; `python -m morphgym.warmup` does it ahead):"
             )
             out.flush()
         _running = True
         os.environ[_RUNNING_ENV] = str(os.getpid())
+        helper = _start_helper(beside) if beside else None
         try:
-            for i, (name, fn) in enumerate(run):
+            for i, (name, fn) in enumerate(mine):
                 if not quiet:
-                    out.write(f" [{i + 1}/{len(run)}] {name}")
+                    out.write(f" [{i + 1}/{len(mine)}] {name}")
                     out.flush()
                 fn()
                 _write_stamp(stage_stamp(name, stamp))
+            if helper is not None:
+                if not quiet:
+                    out.write(" [waiting for the second process]")
+                    out.flush()
+                ok = _finish_helper(helper, out)
+                for name, fn in run:  # its stages, here if the helper failed
+                    if name in beside:
+                        if not ok:
+                            fn()
+                        _write_stamp(stage_stamp(name, stamp))
         finally:
+            if helper is not None and helper.poll() is None:
+                helper.kill()
             _running = False
             os.environ.pop(_RUNNING_ENV, None)
         if not quiet:
@@ -525,6 +567,57 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None, need=None) ->
             out.flush()
     _done_needs.add(key)
     return True
+
+
+def _cpus() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _helper_split(run) -> list[str]:
+    """The names of the stages of ``run`` that a second process compiles beside this one:
+    those of :data:`HELPER_STAGES`, when this process keeps others and two CPUs are free
+    (``MORPHGYM_WARMUP_PROCESSES=1`` keeps every stage here)."""
+    if os.environ.get("MORPHGYM_WARMUP_PROCESSES", "") == "1" or _cpus() < 2:
+        return []
+    beside = [nm for nm, _ in run if nm in HELPER_STAGES]
+    return beside if 0 < len(beside) < len(run) else []
+
+
+def _helper_command(names) -> list[str]:
+    """The second process's command line: these stages' workloads, without stamps."""
+    return [sys.executable, "-m", "morphgym.warmup", "--stages-only", *names]
+
+
+def _start_helper(names):
+    """``python -m morphgym.warmup --stages-only NAMES`` in a new process (on this
+    process's numba cache), its output kept for a report if it fails."""
+    import subprocess
+    import tempfile
+
+    log = tempfile.TemporaryFile(mode="w+")
+    proc = subprocess.Popen(_helper_command(names), stdout=log, stderr=subprocess.STDOUT,
+                            env=dict(os.environ))  # fmt: skip
+    proc.log = log
+    return proc
+
+
+def _finish_helper(proc, out) -> bool:
+    """Wait for the helper; True if it compiled its stages, else a notice with the tail
+    of its output (this process then compiles them itself)."""
+    rc = proc.wait()
+    proc.log.seek(0)
+    text = proc.log.read().strip().splitlines()
+    proc.log.close()
+    if rc == 0:
+        return True
+    tail = " | ".join(text[-3:])
+    out.write(f"\nmorphgym: the second compile process failed (exit {rc}: {tail}); "
+              "compiling its stages here")  # fmt: skip
+    return False
 
 
 def _write_stamp(path: Path) -> None:
@@ -553,7 +646,14 @@ def main(argv=None) -> int:
         help="with --times: write the stages' seconds, the date and the load "
         "average to FILE (bench/report.py reads bench/results/warmup_stages.json)",
     )
+    ap.add_argument("--stages-only", nargs="+", metavar="STAGE", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.stages_only:  # the second process of ensure_compiled: its stages, no stamps
+        stages = dict(_stages())
+        os.environ[_RUNNING_ENV] = str(os.getpid())
+        for name in args.stages_only:
+            stages[name]()
+        return 0
     if args.json and not args.times:
         ap.error("--json needs --times")
     if args.recompile or args.force:

@@ -51,6 +51,12 @@ and is rebuilt; so is a damaged one (truncated, random bytes, an older format), 
 one-line notice naming the file (:func:`morphgym._cache.load_or_rebuild`); writes are
 atomic and processes starting together build it once (a file lock).
 
+The default aircraft's table ships with the package (:data:`BUNDLED`, in
+``morphgym/aero/tables``), so that a first start loads it instead of building it:
+:meth:`AeroTable.for_aircraft` takes the bundled file when the cache has none of the
+same name, and only if its key is this code's. ``python -m morphgym.aero.table
+--bundle`` writes the bundled files anew after a change to the code in the key.
+
 :func:`table_basis_into` is the compiled, allocation-free evaluation used
 inside the RK4 right-hand side.
 """
@@ -75,6 +81,9 @@ FORMAT = 2  # bump when the file layout changes (2: the file records its format)
 # modules whose source decides the bases (a change there invalidates every table)
 _CODE_FILES = ("aero/basis.py", "aero/kernels.py", "aero/records.py", "aero/vlm.py",
                "geometry/kinematics.py", "aero/table.py")  # fmt: skip
+# the tables that ship with the package, (aircraft name, mesh), in BUNDLED_DIR
+BUNDLED = (("gull_wing", "coarse"),)
+BUNDLED_DIR = Path(__file__).resolve().parent / "tables"
 
 
 # ----------------------------------------------------------------- compiled kernels
@@ -706,7 +715,10 @@ class AeroTable:
         stem = f"{aircraft.name}-{_mesh_label(mesh)}"
         path = d / f"{stem}-{key}.npz"
         t = _LOADED.get((str(path), key))
-        if t is not None:  # already in this process (tables are read-only)
+        if t is None and not path.exists():  # the package's own copy, if it has this key
+            t = _bundled(path.name, key)
+        if t is not None:  # already in this process (tables are read-only), or bundled
+            _LOADED[(str(path), key)] = t
             return t
 
         def build():
@@ -752,9 +764,58 @@ def _load_entry(path: Path, key: str) -> AeroTable:
     return t
 
 
+def _bundled(name: str, key: str) -> AeroTable | None:
+    """The bundled table file ``name`` (:data:`BUNDLED_DIR`) if the package has it under
+    this key, else None (a bundled file of another key is never used)."""
+    path = BUNDLED_DIR / name
+    if not path.is_file():
+        return None
+    try:
+        t = _load_entry(path, key)
+    except Exception:  # damaged or stale: the cache path builds it instead
+        return None
+    t.meta["path"] = str(path)
+    t.meta["bundled"] = True
+    return t
+
+
+def bundle(out_dir: Path = BUNDLED_DIR) -> list[Path]:
+    """Build the tables of :data:`BUNDLED` anew (no cache) into ``out_dir``, replacing
+    the files of other keys there; returns the paths written."""
+    from morphgym.aircraft import load_aircraft
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, mesh in BUNDLED:
+        t = AeroTable.for_aircraft(load_aircraft(name), mesh, cache=False)
+        stem = f"{name}-{_mesh_label(mesh)}"
+        for old in out_dir.glob(f"{stem}-*.npz"):
+            old.unlink()
+        path = out_dir / f"{stem}-{t.meta['key']}.npz"
+        t.save(path)
+        written.append(path)
+    return written
+
+
 def table_for(aircraft, mesh="coarse", **kw) -> AeroTable:
     """:meth:`AeroTable.for_aircraft` (the cached table of an aircraft and mesh)."""
     return AeroTable.for_aircraft(aircraft, mesh, **kw)
 
 
 __all__ = ["AeroTable", "cache_dir", "table_basis_into", "table_for", "table_workspace"]
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description="The package's bundled aero tables.")
+    ap.add_argument("--bundle", action="store_true",
+                    help=f"build the tables of {BUNDLED} into {BUNDLED_DIR}")  # fmt: skip
+    if ap.parse_args().bundle:
+        from morphgym.aero.table import bundle as _bundle  # the module the env imports
+
+        for p in _bundle():
+            print(f"wrote {p} ({p.stat().st_size / 1e6:.2f} MB)")
+    else:
+        ap.print_help()

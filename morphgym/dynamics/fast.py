@@ -293,6 +293,15 @@ def outside(y, limits, wind_e):
     return _BETA if abs(math.degrees(beta)) > limits.beta_max_deg else OK
 
 
+@njit(cache=True)
+def _copy_into(src, dst):
+    """dst[:] = src for 1-D arrays of one length, by elements: a slice assignment
+    compiles numba's shape-mismatch message (string formatting, seconds of the first
+    start) into every kernel that holds one."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+
+
 @njit(cache=True, inline="always")
 def _checked_step(y, qc, thr, h, model, basis, scr):
     """One RK4 step of y in place, then the checks every step gets: the status OK;
@@ -301,7 +310,7 @@ def _checked_step(y, qc, thr, h, model, basis, scr):
     _rk4_into(y, qc, thr, h, model, basis, scr)
     if not _finite(scr.y_new):
         return DIVERGED
-    y[:] = scr.y_new
+    _copy_into(scr.y_new, y)
     return outside(y, model.limits, model.env.wind_e)
 
 
@@ -529,9 +538,9 @@ def interp_into(s, QF3, QM3, Jp3, Mp3, QF, QM, Jp, Mp):
         else:
             A, B, C, Z = Mp3[ia].ravel(), Mp3[ib].ravel(), Mp3[ic].ravel(), Mp.ravel()
         if wb == 0.0 and wc == 0.0:
-            Z[:] = A
+            _copy_into(A, Z)
         elif wa == 0.0 and wb == 0.0:
-            Z[:] = C
+            _copy_into(C, Z)
         else:
             for i in range(Z.shape[0]):
                 Z[i] = wa * A[i] + wb * B[i] + wc * C[i]

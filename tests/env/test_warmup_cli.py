@@ -20,7 +20,11 @@ def test_warmup_command_runs_every_stage_and_exits():
         timeout=900,
     )
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "[6/6]" in r.stderr and "done in" in r.stderr, r.stderr[-2000:]
+    from morphgym import warmup
+
+    stages = warmup._stages()
+    here = len(stages) - len(warmup._helper_split(stages))  # the rest in a second process
+    assert f"[{here}/{here}]" in r.stderr and "done in" in r.stderr, r.stderr[-2000:]
 
 
 def test_stale_numba_cache_is_cleared_with_a_new_code_key(tmp_path):

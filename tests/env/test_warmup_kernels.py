@@ -25,7 +25,15 @@ def signatures():
                     out[v.__module__ + "." + v.__name__] = set(map(str, v.signatures))
     return out
 
-for _, stage in warmup._stages():
+from morphgym.dynamics.actuators import hard_stops
+
+stages = dict(warmup._stages())
+stages.pop("hard stops")()  # what the second process compiles for the env's stages
+stops = set(map(str, hard_stops.signatures))
+for name in ("environment", "stepwise env", "batched env"):
+    stages.pop(name)()
+print("STOPS:" + str(set(map(str, hard_stops.signatures)) == stops))
+for stage in stages.values():  # the exact path's own (a plain tuple of the mass arrays)
     stage()
 before = signatures()
 import gymnasium as gym
@@ -65,5 +73,8 @@ def test_warmup_stages_compile_every_signature_the_envs_use():
     r = subprocess.run([sys.executable, "-c", CHECK], capture_output=True, text=True,
                        timeout=900)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
-    new = r.stdout.strip().splitlines()[-1]
+    lines = r.stdout.strip().splitlines()
+    new = lines[-1]
     assert new == "NEW:", f"kernels the warm-up does not compile: {new[4:]}"
+    # the hard stops compiled alone (in a second process) are the env stages' signature
+    assert "STOPS:True" in lines, "the env's stages compile hard stops of another signature"

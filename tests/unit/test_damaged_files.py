@@ -12,6 +12,7 @@ import multiprocessing as mp
 import os
 import pickle
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -145,6 +146,7 @@ def clean_table(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp_:
         mp_.setenv("MORPHGYM_CACHE_DIR", str(d))
         mp_.setattr(T, "_LOADED", {})
+        mp_.setattr(T, "BUNDLED_DIR", d / "no_bundled_tables")  # built here, not shipped
         t = T.AeroTable.for_aircraft(
             morphgym.load_aircraft("gull_wing"), "coarse", workers=1, progress=False
         )
@@ -158,6 +160,8 @@ def _cache_copy(clean_table, tmp_path, monkeypatch) -> Path:
     shutil.copy(src, d / src.name)
     monkeypatch.setenv("MORPHGYM_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(T, "_LOADED", {})
+    # the cache's own repairs: the package's bundled copy would stand in for a missing file
+    monkeypatch.setattr(T, "BUNDLED_DIR", tmp_path / "no_bundled_tables")
     return d / src.name
 
 
@@ -296,6 +300,51 @@ def test_only_the_stages_asked_for_compile(tmp_path, monkeypatch):
     assert warmup.env_stages(stepwise=True) == (*warmup.ENV_STAGES, "stepwise env")
     assert warmup.env_stages("exact", batched=True) == (*warmup.ENV_STAGES, "exact path",
                                                          "batched env")  # fmt: skip
+
+
+@pytest.mark.parametrize("helper", ["compiles", "fails", "one process"])
+def test_a_second_process_compiles_the_lattice_and_trim_stages(tmp_path, monkeypatch, helper):
+    """With two CPUs the stages of HELPER_STAGES compile in a second process while this
+    one compiles the env's; if it fails, this one compiles them after a notice naming
+    its exit and output; MORPHGYM_WARMUP_PROCESSES=1 keeps them all here."""
+    from morphgym import warmup
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(warmup, "_done_needs", set())
+    monkeypatch.setattr(warmup, "_cpus", lambda: 2)
+    monkeypatch.delenv("MORPHGYM_WARMUP_PROCESSES", raising=False)
+    if helper == "one process":
+        monkeypatch.setenv("MORPHGYM_WARMUP_PROCESSES", "1")
+    names = ("hard stops", "lattice", "environment")
+    ran, started = [], []
+    monkeypatch.setattr(
+        warmup, "_stages", lambda: [(nm, lambda nm=nm: ran.append(nm)) for nm in names]
+    )
+    code = 0 if helper == "compiles" else 3
+
+    def command(stage_names):
+        started.append(list(stage_names))
+        return [sys.executable, "-c", f"import sys; print('boom'); sys.exit({code})"]
+
+    monkeypatch.setattr(warmup, "_helper_command", command)
+    out = io.StringIO()
+    assert warmup.ensure_compiled(need=names, stream=out)
+    text = out.getvalue()
+    if helper == "one process":
+        assert started == [] and ran == list(names) and "[3/3] environment" in text
+    else:
+        assert started == [["hard stops", "lattice"]]
+        assert "hard stops, lattice in a second process" in text and "[1/1] environment" in text
+    if helper == "compiles":
+        assert ran == ["environment"]
+    if helper == "fails":
+        assert ran == ["environment", "hard stops", "lattice"]
+        assert (
+            "the second compile process failed (exit 3: boom); compiling its stages here" in text
+        )
+    assert all(warmup.stage_stamp(nm).exists() for nm in names)
+    monkeypatch.setattr(warmup, "_done_needs", set())
+    assert not warmup.ensure_compiled(need=names)  # warm: nothing to do, in any case
 
 
 def test_the_real_numba_cache_reads_as_whole():

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,6 +167,33 @@ def test_table_builds_inside_a_daemonic_worker(tmp_path, ac, monkeypatch):
     t = AeroTable.for_aircraft(ac, "coarse", tol=0.05, n0=3, workers=2, progress=False)
     assert t.meta["workers"] == 2
     assert np.array_equal(Q, t.basis(q, 1.0)[0])
+
+
+def test_bundled_table_is_this_codes_and_equals_a_fresh_build(tmp_path, ac, monkeypatch):
+    """The default aircraft's table ships with the package: its key is this code's (else
+    ``python -m morphgym.aero.table --bundle`` writes it anew), a first start on an empty
+    cache loads it instead of building, and it is bit for bit the table a build makes."""
+    from morphgym.aero import table as T
+
+    vlm = VortexLattice(ac, mesh="coarse", wake="body")
+    name = f"gull_wing-coarse-{AeroTable.key(vlm)}.npz"
+    files = sorted(p.name for p in T.BUNDLED_DIR.glob("gull_wing-coarse-*.npz"))
+    fix = "python -m morphgym.aero.table --bundle"
+    assert files == [name], f"stale bundled table {files}: run {fix}"
+    monkeypatch.setenv("MORPHGYM_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(T, "_LOADED", {})
+    t = AeroTable.for_aircraft(ac, "coarse", progress=False)
+    assert t.meta.get("bundled") and t.meta["path"] == str(T.BUNDLED_DIR / name)
+    assert not list(tmp_path.glob("aero_tables/*.npz"))  # nothing built
+    fresh = AeroTable.for_aircraft(ac, "coarse", workers=1, progress=False, cache=False)
+    for a, b in zip(t._stored, fresh._stored, strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    assert np.array_equal(t.cA1, fresh.cA1) and np.array_equal(t.anchor, fresh.anchor)
+    # a bundled file of another key is never used: the cache builds its own
+    monkeypatch.setattr(T, "_LOADED", {})
+    other = AeroTable.for_aircraft(ac, "coarse", tol=0.05, n0=3, workers=1, progress=False)
+    assert not other.meta.get("bundled")
+    assert Path(other.meta["path"]).parent == tmp_path / "aero_tables"
 
 
 def test_cache_dir_env(monkeypatch, tmp_path):
