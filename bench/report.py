@@ -131,7 +131,8 @@ fell to 6,171-6,472. With `step_diagnostics=True` one env was above 5,000 in 6 o
 the batched env above 15,000 in 5 of 7."""
 RECORDED_COLD_NOTE = (
     "`python -m morphgym.warmup --recompile` (all seven stages, in two processes) took 90 s "
-    "on the same machine, idle (2026-12-24), against 158 s for its stages in turn."
+    "on the same machine, idle (2026-12-24; `bench/results/warmup_two_processes.txt`), "
+    "against 158 s for its stages in turn."
 )
 # as reported for a 2-core machine, not re-measured here
 PEERS = (
@@ -591,7 +592,8 @@ def section_stages(s: Source | None) -> list[str]:
         "| stage | compiled for | seconds |",
         "| --- | --- | --- |",
         *(f"| {k} | {STAGE_USE.get(k, '')} | {g(v, 1)} |" for k, v in st.items()),
-        f"| all, in turn | `python -m morphgym.warmup --times` | {g(d.get('total_s'), 1)} |",
+        f"| all, in turn | `python -m morphgym.warmup --recompile --times` | "
+        f"{g(d.get('total_s'), 1)} |",
         "",
         f"A single env needs {', '.join(ENV_STAGES)}: {g(one, 0)} s in turn. Given two "
         f"CPUs its first process compiles {', '.join(here)} "

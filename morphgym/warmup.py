@@ -1,11 +1,11 @@
 """Compile morphgym's numba kernels ahead of use: ``python -m morphgym.warmup``.
 
 The kernels are ``@njit(cache=True)``: the first process on a machine (or after
-the code changed) compiles them, which takes minutes, and every later
-process loads them from numba's cache in about a second. :func:`ensure_compiled`
-(called when an environment is built) does that first compile with a one-line
-notice and its progress, and holds a file lock while it does, so that workers
-started together on a cold cache (``SubprocVecEnv``, ``AsyncVectorEnv``) compile
+the code changed) compiles them (about 50 s for a single env on two CPUs, 90 s for
+everything), and every later process loads them from numba's cache in a second or two.
+:func:`ensure_compiled` (called when an environment is built) does that first compile
+with a one-line notice and its progress, and holds a file lock while it does, so that
+workers started together on a cold cache (``SubprocVecEnv``, ``AsyncVectorEnv``) compile
 once: the others wait for the lock, then load the cache. A stamp file marks a
 warm cache for this code version (it names the package sources' sizes and
 modification times, which is also what numba's cache checks). A damaged cache file
@@ -315,9 +315,9 @@ def _stages():
     dtypes: tests/env/test_warmup_cli.py checks that an env then compiles nothing)."""
 
     def stops():
-        # the hard stops (plastic impact at fixed momentum, ~10 s of the env's compile):
-        # first in the second process, which has them cached before the env's stage
-        # reaches them
+        # the hard stops (plastic impact at fixed momentum: ~10 s of kernels; the stage
+        # also compiles the mesh and mass kernels the trim shares), first in the second
+        # process, so that they are cached before the env's stage reaches them
         from morphgym.dynamics.actuators import hard_stops
 
         p = _env_parts()
@@ -447,11 +447,12 @@ def _stages():
 
 
 # what an env needs compiled before its first step (the batched env adds "batched env",
-# aero="exact" and integrator="rkm" add "exact path", and an episode with turbulence
-# "stepwise env", at its reset)
+# aero="exact" and integrator="rkm" add "exact path", and an env with turbulence
+# "stepwise env"; all in the env's constructor)
 ENV_STAGES = ("hard stops", "lattice", "trim", "environment")
-# the stages a second process compiles while this one compiles the env's (they share
-# few kernels with them: the exact lattice, the trim, RK-Merson), when two CPUs are free
+# the stages a second process compiles while this one compiles the env's, when this
+# process may use two CPUs: the lattice, the trim and RK-Merson are not in the env's step;
+# the hard stops are, and the env's step loads them from the cache once written
 HELPER_STAGES = ("hard stops", "lattice", "trim", "exact path")
 # seconds each stage took to compile on an idle 2-core machine, measured with
 # `python -m morphgym.warmup --recompile --times --json bench/results/warmup_stages.json`
@@ -558,8 +559,10 @@ def ensure_compiled(quiet: bool = False, stages=None, stream=None, need=None) ->
                             fn()
                         _write_stamp(stage_stamp(name, stamp))
         finally:
-            if helper is not None and helper.poll() is None:
+            if helper is not None and helper.poll() is None:  # this process failed
                 helper.kill()
+                helper.wait()
+                helper.log.close()
             _running = False
             os.environ.pop(_RUNNING_ENV, None)
         if not quiet:
@@ -579,8 +582,8 @@ def _cpus() -> int:
 
 def _helper_split(run) -> list[str]:
     """The names of the stages of ``run`` that a second process compiles beside this one:
-    those of :data:`HELPER_STAGES`, when this process keeps others and two CPUs are free
-    (``MORPHGYM_WARMUP_PROCESSES=1`` keeps every stage here)."""
+    those of :data:`HELPER_STAGES`, when this process keeps others and may run on two
+    CPUs or more (``MORPHGYM_WARMUP_PROCESSES=1`` keeps every stage here)."""
     if os.environ.get("MORPHGYM_WARMUP_PROCESSES", "") == "1" or _cpus() < 2:
         return []
     beside = [nm for nm, _ in run if nm in HELPER_STAGES]
@@ -588,8 +591,10 @@ def _helper_split(run) -> list[str]:
 
 
 def _helper_command(names) -> list[str]:
-    """The second process's command line: these stages' workloads, without stamps."""
-    return [sys.executable, "-m", "morphgym.warmup", "--stages-only", *names]
+    """The second process's command line: these stages' workloads, without stamps, on
+    this code (it exits 2 if it imports a morphgym of another code key)."""
+    return [sys.executable, "-m", "morphgym.warmup", "--code-key", code_key(),
+            "--stages-only", *names]  # fmt: skip
 
 
 def _start_helper(names):
@@ -599,15 +604,19 @@ def _start_helper(names):
     import tempfile
 
     log = tempfile.TemporaryFile(mode="w+")
+    env = dict(os.environ)  # this process's package first on the path: the same copy
+    path = [str(_package_dir().parent), *filter(None, [env.get("PYTHONPATH")])]
+    env["PYTHONPATH"] = os.pathsep.join(path)
     proc = subprocess.Popen(_helper_command(names), stdout=log, stderr=subprocess.STDOUT,
-                            env=dict(os.environ))  # fmt: skip
+                            env=env)  # fmt: skip
     proc.log = log
     return proc
 
 
 def _finish_helper(proc, out) -> bool:
     """Wait for the helper; True if it compiled its stages, else a notice with the tail
-    of its output (this process then compiles them itself)."""
+    of its output, printed even by a quiet warm-up (this process then compiles them
+    itself)."""
     rc = proc.wait()
     proc.log.seek(0)
     text = proc.log.read().strip().splitlines()
@@ -647,8 +656,13 @@ def main(argv=None) -> int:
         "average to FILE (bench/report.py reads bench/results/warmup_stages.json)",
     )
     ap.add_argument("--stages-only", nargs="+", metavar="STAGE", help=argparse.SUPPRESS)
+    ap.add_argument("--code-key", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.stages_only:  # the second process of ensure_compiled: its stages, no stamps
+        if args.code_key and args.code_key != code_key():
+            print(f"morphgym at {_package_dir()} is another code ({code_key()}, not "
+                  f"{args.code_key})", file=sys.stderr)  # fmt: skip
+            return 2
         stages = dict(_stages())
         os.environ[_RUNNING_ENV] = str(os.getpid())
         for name in args.stages_only:

@@ -97,3 +97,16 @@ def test_force_keeps_the_cache_and_recompile_drops_it(tmp_path, monkeypatch):
         p.write_text("1\n")
     warmup._drop_stamps()
     assert not base.exists() and not any(p.exists() for p in stages)
+
+
+def test_second_process_refuses_another_code():
+    """The warm-up's second process compiles only for the code of the process that
+    started it (its --code-key): a morphgym of another key exits 2 naming both keys,
+    and the first process then compiles those stages itself."""
+    r = subprocess.run(
+        [sys.executable, "-m", "morphgym.warmup", "--code-key", "0" * 16, "--stages-only",
+         "lattice"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "is another code" in r.stderr and "0" * 16 in r.stderr
