@@ -129,3 +129,37 @@ def test_compiled_profile_equals_heading_profile():
         p = HeadingProfile(0.7, change, rate, accel, start)
         for t in np.concatenate([rng.uniform(-1.0, 40.0, 300), [start, p.duration + start]]):
             assert profile_at(p.params, float(t)) == p.at(float(t))
+
+
+def test_packed_step_model_unpacks_to_the_steppers_records():
+    """pack_step_model and unpack_step_model are the two places that know the packed
+    layout: unpacked, the model, the table and the basis are the TableStepper's own
+    arrays, field by field and bit for bit, and the wind is the one passed in."""
+    from morphgym.dynamics.control_step import pack_step_model, unpack_step_model
+
+    env = gym.make(ID)
+    env.reset(seed=0)
+    stepper = env.unwrapped._stepper
+    wind = np.array([1.0, -2.0, 0.5])
+    model, src, scr = unpack_step_model(*pack_step_model(stepper), wind)
+
+    def same(a, b, where):
+        if isinstance(b, tuple):
+            assert isinstance(a, tuple) and len(a) == len(b), where
+            for i, (x, y) in enumerate(zip(a, b, strict=True)):
+                same(x, y, f"{where}[{i}]")
+        else:
+            x, y = np.asarray(a), np.asarray(b)
+            assert x.shape == y.shape and np.array_equal(x, y), where
+
+    act, thrust, mass, envr, limits = stepper.fp.model
+    same(tuple(model.act), tuple(act), "act")
+    same(tuple(model.thrust), tuple(thrust), "thrust")
+    same(tuple(model.mass), tuple(mass), "mass")
+    same(tuple(model.limits), tuple(limits), "limits")
+    same((model.env[0], *model.env[2:]), (envr[0], *envr[2:]), "env")
+    assert np.array_equal(model.env.wind_e, wind)
+    same(tuple(src.table), tuple(stepper.tab), "table")
+    same(tuple(src.basis)[:5], tuple(stepper.aero)[:5], "basis")
+    assert bool(src.basis.on) == bool(stepper.aero[5]) and src.rho == stepper.rho
+    env.close()
