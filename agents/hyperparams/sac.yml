@@ -50,6 +50,9 @@ MorphingGullWing-v1:
   train_freq: 1
   gradient_steps: 2
   ent_coef: 'auto'
+  # a target entropy of -8 instead of SB3's default -dim(A) = -4 (less exploration noise
+  # kept to the end): seed 0 scored 62 % strict against 28 % on the default (docs/rl.md)
+  target_entropy: -8.0
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-3.0)"
   env_kwargs:
     actuation: antisymmetric
