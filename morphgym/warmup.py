@@ -584,7 +584,11 @@ def _helper_split(run) -> list[str]:
     """The names of the stages of ``run`` that a second process compiles beside this one:
     those of :data:`HELPER_STAGES`, when this process keeps others and may run on two
     CPUs or more (``MORPHGYM_WARMUP_PROCESSES=1`` keeps every stage here)."""
-    if os.environ.get("MORPHGYM_WARMUP_PROCESSES", "") == "1" or _cpus() < 2:
+    procs = os.environ.get("MORPHGYM_WARMUP_PROCESSES", "")
+    if procs not in ("", "1", "2"):
+        raise ValueError(f"MORPHGYM_WARMUP_PROCESSES={procs!r}: allowed 1 (one compile "
+                         "process) or 2 (the default, given two CPUs)")  # fmt: skip
+    if procs == "1" or _cpus() < 2:
         return []
     beside = [nm for nm, _ in run if nm in HELPER_STAGES]
     return beside if 0 < len(beside) < len(run) else []
@@ -664,6 +668,9 @@ def main(argv=None) -> int:
                   f"{args.code_key})", file=sys.stderr)  # fmt: skip
             return 2
         stages = dict(_stages())
+        unknown = [nm for nm in args.stages_only if nm not in stages]
+        if unknown:
+            ap.error(f"--stages-only {unknown[0]!r}: allowed {', '.join(stages)}")
         os.environ[_RUNNING_ENV] = str(os.getpid())
         for name in args.stages_only:
             stages[name]()

@@ -34,7 +34,7 @@ def _finite(name: str, v, lo=None, hi=None, unit="") -> float:
     return check_number(name, v, rng)
 
 
-def _vec3(name: str, v, unit: str = "") -> np.ndarray:
+def finite_vec3(name: str, v, unit: str = "") -> np.ndarray:
     """Three finite numbers as a (3,) array (the common case checked inline)."""
     if type(v) in (tuple, list) and len(v) == 3:
         try:
@@ -75,7 +75,7 @@ class FlowCondition:
         put(self, "airspeed", check_number("airspeed", self.airspeed, AIRSPEED_RANGE))
         put(self, "alpha_deg", _finite("alpha_deg", self.alpha_deg, *ALPHA_RANGE_DEG, "deg"))
         put(self, "beta_deg", _finite("beta_deg", self.beta_deg, *BETA_RANGE_DEG, "deg"))
-        put(self, "rates_b", tuple(_vec3("rates_b", self.rates_b, unit="rad/s").tolist()))
+        put(self, "rates_b", tuple(finite_vec3("rates_b", self.rates_b, unit="rad/s").tolist()))
         put(self, "rho", check_number("rho", self.rho, RHO_RANGE))
         put(self, "mach", check_number("mach", self.mach, MACH_RANGE))
 

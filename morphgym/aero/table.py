@@ -712,7 +712,7 @@ class AeroTable:
             t.meta["lattice"] = cls.lattice_digest(vlm, tol, n0)
             return t
         d = cache_dir() / "aero_tables"
-        stem = f"{aircraft.name}-{_mesh_label(mesh)}"
+        stem = _stem(aircraft.name, mesh)
         path = d / f"{stem}-{key}.npz"
         t = _LOADED.get((str(path), key))
         if t is None and not path.exists():  # the package's own copy, if it has this key
@@ -740,6 +740,11 @@ class AeroTable:
 
 
 _LOADED: dict = {}  # (path, key) -> AeroTable already loaded in this process
+
+
+def _stem(name: str, mesh) -> str:
+    """The start of a table file's name: aircraft and mesh (the key follows)."""
+    return f"{name}-{_mesh_label(mesh)}"
 
 
 def _mesh_label(mesh) -> str:
@@ -789,7 +794,7 @@ def bundle(out_dir: Path = BUNDLED_DIR) -> list[Path]:
     written = []
     for name, mesh in BUNDLED:
         t = AeroTable.for_aircraft(load_aircraft(name), mesh, cache=False)
-        stem = f"{name}-{_mesh_label(mesh)}"
+        stem = _stem(name, mesh)
         for old in out_dir.glob(f"{stem}-*.npz"):
             old.unlink()
         path = out_dir / f"{stem}-{t.meta['key']}.npz"

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from morphgym.aero.flow import FlowCondition, _vec3
+from morphgym.aero.flow import FlowCondition, finite_vec3
 from morphgym.aero.vlm import WAKES, VortexLattice
 from morphgym.geometry import kinematics as kin
 from morphgym.geometry.mesh import mesh_scales
@@ -265,7 +265,8 @@ def wind_tunnel(
     q = aircraft.morph_vector(morph, name="morph")
     # zero rates as None: the lattice then skips the morphing velocities (they are 0)
     p = None if morph_rates is None else aircraft.rate_vector(morph_rates, name="morph_rates")
-    mref = _vec3("moment_ref", aircraft.moment_ref_b if moment_ref is None else moment_ref, "m")
+    ref_b = aircraft.moment_ref_b if moment_ref is None else moment_ref
+    mref = finite_vec3("moment_ref", ref_b, "m")
     alpha, beta = math.radians(a), math.radians(b)
     axes = wind_axes(alpha, beta)
     V_b = V * axes[0]

@@ -110,3 +110,18 @@ def test_second_process_refuses_another_code():
     )  # fmt: skip
     assert r.returncode == 2, r.stderr[-2000:]
     assert "is another code" in r.stderr and "0" * 16 in r.stderr
+
+
+def test_bad_stage_name_and_process_count_are_named(monkeypatch):
+    r = subprocess.run(
+        [sys.executable, "-m", "morphgym.warmup", "--stages-only", "lattic"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 2 and "--stages-only 'lattic': allowed hard stops, lattice" in r.stderr
+    import pytest
+
+    from morphgym import warmup
+
+    monkeypatch.setenv("MORPHGYM_WARMUP_PROCESSES", "3")
+    with pytest.raises(ValueError, match=r"MORPHGYM_WARMUP_PROCESSES='3': allowed 1 .* or 2"):
+        warmup._helper_split([("lattice", None), ("environment", None)])
