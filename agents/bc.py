@@ -297,7 +297,7 @@ def fit_sac_critic(model, returns=None, steps: int = 5000, batch: int | None = N
     td = []
     for k in range(steps):
         d = buf.sample(batch, env=model._vec_normalize_env)
-        td.append(_sac_critic_step(model, d, ent_coef, k))
+        td.append(sac_critic_step(model, d, ent_coef, k))
     model.policy.set_training_mode(False)
     if td:
         w = max(1, min(100, len(td) // 10))
@@ -306,7 +306,7 @@ def fit_sac_critic(model, returns=None, steps: int = 5000, batch: int | None = N
     return out
 
 
-def _sac_critic_step(model, d, ent_coef, k: int) -> float:
+def sac_critic_step(model, d, ent_coef, k: int) -> float:
     """One of SAC's critic updates on the replay sample ``d``: the twin critics toward
     the soft Bellman target through the target critics (min of the two, minus
     ent_coef x the next action's log-probability), then the Polyak update every
@@ -332,95 +332,19 @@ def _sac_critic_step(model, d, ent_coef, k: int) -> float:
 
 
 def anchored_sac():
-    """The class :class:`AnchoredSAC` (built on first use: stable-baselines3 is
-    imported only then)."""
-    global AnchoredSAC
-    if AnchoredSAC is not None:
-        return AnchoredSAC
-    import copy
+    """The SAC class whose actor can be anchored to the clone
+    (:func:`agents.sac.regularized_sac`; ``set_anchor(weight)`` freezes the reference).
 
-    import torch
-    from stable_baselines3 import SAC
+    Why the anchor: the warm-started SAC (module docstring, step 4), fine-tuned as plain
+    SAC, left the clone within 1k gradient steps even at learning rate 1e-5 (its
+    sym-gull, ruddervon and throttle actions moved by 0.3-0.5 of the learner's unit, and
+    every episode of 10 then failed). At 50 Hz one step's action changes the return by
+    little against the critic's fitting error, so Q's action gradient on a buffer of
+    clone-like actions is mostly noise; the anchor lets SAC move only where Q's gradient
+    is consistently larger than the anchor's pull. ``anchor_weight`` 0 is plain SAC."""
+    from agents.sac import regularized_sac
 
-    class _AnchoredSAC(SAC):
-        """SAC whose actor loss keeps its mean action near a frozen reference actor
-        (the behaviour clone), in the TD3+BC form: ``lam * (ent_coef * log_pi - Q)
-        + |tanh(mu(s)) - tanh(mu_ref(s))|^2`` (mean over the batch, summed over the
-        action channels), ``lam = anchor_weight / mean|Q|`` so that the balance does
-        not depend on the reward scale.
-
-        Why: the warm-started SAC (module docstring, step 4), fine-tuned as plain
-        SAC, left the clone within 1k gradient steps even at learning rate 1e-5
-        (its sym-gull, ruddervon and throttle actions moved by 0.3-0.5 of the
-        learner's unit, and every episode of 10 then failed). At 50 Hz one step's
-        action changes the return by little against the critic's fitting error, so
-        Q's action gradient on a buffer of clone-like actions is mostly noise; the
-        anchor lets SAC move only where Q's gradient is consistently larger than the
-        anchor's pull. ``anchor_weight`` 0 (or no reference set) is plain SAC. A
-        saved model is an ordinary SAC zip (the reference actor is not saved;
-        ``SAC.load`` reads it and acts the same).
-        """
-
-        anchor_weight = 0.0
-        anchor_actor = None
-
-        def set_anchor(self, weight: float) -> None:
-            """Freeze a copy of the current actor as the reference."""
-            self.anchor_weight = float(weight)
-            self.anchor_actor = copy.deepcopy(self.actor)
-            for p in self.anchor_actor.parameters():
-                p.requires_grad_(False)
-
-        def _excluded_save_params(self):
-            return [*super()._excluded_save_params(), "anchor_actor"]
-
-        def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-            if not self.anchor_weight or self.anchor_actor is None:
-                return super().train(gradient_steps, batch_size)
-            self.policy.set_training_mode(True)
-            opts = [self.actor.optimizer, self.critic.optimizer]
-            if self.ent_coef_optimizer is not None:
-                opts.append(self.ent_coef_optimizer)
-            self._update_learning_rate(opts)
-            logs = {"critic_loss": [], "actor_loss": [], "anchor_loss": [], "ent_coef": []}
-            for k in range(gradient_steps):
-                d = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
-                a_pi, logp = self.actor.action_log_prob(d.observations)
-                logp = logp.reshape(-1, 1)
-                if self.ent_coef_optimizer is not None:
-                    ent_coef = torch.exp(self.log_ent_coef.detach())
-                    ent_loss = -(self.log_ent_coef * (logp + self.target_entropy).detach())
-                    self.ent_coef_optimizer.zero_grad()
-                    ent_loss.mean().backward()
-                    self.ent_coef_optimizer.step()
-                else:
-                    ent_coef = self.ent_coef_tensor
-                logs["ent_coef"].append(float(ent_coef))
-                logs["critic_loss"].append(_sac_critic_step(self, d, ent_coef, k))
-                q = torch.cat(self.critic(d.observations, a_pi), dim=1)
-                q = torch.min(q, dim=1, keepdim=True)[0]
-                lam = self.anchor_weight / q.abs().mean().detach().clamp_min(1e-6)
-                mean = torch.tanh(self.actor.get_action_dist_params(d.observations)[0])
-                with torch.no_grad():
-                    ref = torch.tanh(self.anchor_actor.get_action_dist_params(d.observations)[0])
-                anchor = ((mean - ref) ** 2).sum(dim=1).mean()
-                loss = lam * (ent_coef * logp - q).mean() + anchor
-                self.actor.optimizer.zero_grad()
-                loss.backward()
-                self.actor.optimizer.step()
-                logs["actor_loss"].append(float(loss.detach()))
-                logs["anchor_loss"].append(float(anchor.detach()))
-            self._n_updates += gradient_steps
-            self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-            for key, v in logs.items():
-                self.logger.record(f"train/{key}", float(np.mean(v)))
-
-    _AnchoredSAC.__name__ = _AnchoredSAC.__qualname__ = "AnchoredSAC"
-    AnchoredSAC = _AnchoredSAC
-    return AnchoredSAC
-
-
-AnchoredSAC = None  # set by anchored_sac()
+    return regularized_sac()
 
 
 def discounted_returns(rewards, ends, gamma: float) -> np.ndarray:
@@ -456,4 +380,5 @@ __all__ = [
     "model_actor",
     "prefill_replay",
     "pretrain",
+    "sac_critic_step",
 ]

@@ -142,13 +142,23 @@ def train_sb3(args) -> str:
             f"absolute commands; the env kwargs have action_mode="
             f"{env_kwargs['action_mode']!r}): pass --env-kwargs action_mode=absolute"
         )
+    # not an SB3 argument: SAC's smoothness terms (agents/sac.py), set after construction
+    smoothness = hp.pop("smoothness", None)
+    if smoothness is not None:
+        if args.algo != "sac":
+            raise ValueError(f"smoothness={smoothness!r}: a SAC hyperparameter (--algo sac)")
+        from agents.sac import check_smoothness
+
+        check_smoothness(smoothness)  # a bad value: a ValueError before the run directory
     run = run_dir_for(args, env_kwargs)
     os.makedirs(run, exist_ok=True)
     cls = {"ppo": PPO, "sac": SAC}[args.algo]
-    if args.algo == "sac" and args.bc and args.bc_anchor > 0 and not args.resume:
-        from agents.bc import anchored_sac
+    anchored = args.algo == "sac" and args.bc and args.bc_anchor > 0 and not args.resume
+    if anchored or smoothness is not None:
+        from agents.sac import regularized_sac
 
-        cls = anchored_sac()  # SAC with its actor anchored to the clone (agents/bc.py)
+        # SAC with its actor anchored to the clone and/or smoothed (agents/sac.py)
+        cls = regularized_sac()
 
     import gymnasium as gym
 
@@ -189,6 +199,8 @@ def train_sb3(args) -> str:
             **hp,
         )
 
+    if smoothness is not None:
+        model.set_smoothness(smoothness)  # on a resumed run too: the zip loads as plain SAC
     bc = None
     if args.bc and not resumed:
         import numpy as np
@@ -228,7 +240,7 @@ def train_sb3(args) -> str:
         "algo": args.algo,
         "env_id": args.env,
         "env_kwargs": env_kwargs,
-        "hyperparams": hp,
+        "hyperparams": hp if smoothness is None else {**hp, "smoothness": smoothness},
         "normalize": norm,
         "n_envs": args.n_envs,
         "action_scale": scale,

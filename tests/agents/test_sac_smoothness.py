@@ -1,0 +1,130 @@
+"""SAC's smoothness terms (agents/sac.py, the CAPS form), on Pendulum-v1 so that no
+morphgym kernel compiles: the terms equal their formula, they do what they are for (a
+smoother actor than plain SAC's from the same start), they are off by default, and the
+saved model is a plain SAC zip that acts the same."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+sb3 = pytest.importorskip("stable_baselines3")
+
+from agents.sac import check_smoothness, regularized_sac  # noqa: E402
+
+
+def _model(seed=0, **kw):
+    cls = regularized_sac()
+    env = gym.make("Pendulum-v1")
+    m = cls("MlpPolicy", env, seed=seed, learning_starts=0, batch_size=64, buffer_size=5000,
+            policy_kwargs=dict(net_arch=[32, 32]), device="cpu", **kw)  # fmt: skip
+    # a replay buffer of random transitions, the same for every model of this seed
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    for _ in range(600):
+        a = rng.uniform(-1, 1, size=1).astype(np.float32)
+        nxt, r, te, tr, _ = env.step(2.0 * a)
+        m.replay_buffer.add(obs[None], nxt[None], a[None], np.array([r]), np.array([te]),
+                            [{}])  # fmt: skip
+        obs = nxt if not (te or tr) else env.reset()[0]
+    from stable_baselines3.common.logger import configure
+
+    m.set_logger(configure(None, []))
+    return m
+
+
+def _consecutive_change(m) -> float:
+    """Mean |m(s) - m(s')| of the actor's deterministic action over the whole buffer."""
+    n = m.replay_buffer.size()
+    o = torch.as_tensor(m.replay_buffer.observations[:n, 0])
+    o2 = torch.as_tensor(m.replay_buffer.next_observations[:n, 0])
+    with torch.no_grad():
+        a = torch.tanh(m.actor.get_action_dist_params(o)[0])
+        a2 = torch.tanh(m.actor.get_action_dist_params(o2)[0])
+    return float((a - a2).norm(dim=1).mean())
+
+
+@pytest.mark.parametrize(
+    "value, msg",
+    [
+        ([0.1], "expected a dict"),
+        ({"temporl": 0.1}, "smoothness['temporl']: unknown key"),
+        ({"temporal": -1.0}, "smoothness['temporal']=-1.0: must be a finite number >= 0"),
+        ({"spatial": float("nan")}, "smoothness['spatial']=nan"),
+        ({"spatial": 0.1, "sigma": 0.0}, "smoothness['sigma']=0.0: must be > 0"),
+    ],
+)
+def test_bad_smoothness_names_the_key(value, msg):
+    with pytest.raises(ValueError) as e:
+        check_smoothness(value)
+    assert msg in str(e.value)
+
+
+def test_defaults_are_off():
+    assert check_smoothness(None) == {"temporal": 0.0, "spatial": 0.0, "sigma": 0.05}
+    m = _model()
+    m.set_smoothness({"temporal": 0.0})
+    assert m.smoothness is None  # zero weights: SB3's own train()
+
+
+def test_terms_equal_their_formula():
+    m = _model()
+    m.set_smoothness({"temporal": 0.3, "spatial": 0.7, "sigma": 0.1})
+    d = m.replay_buffer.sample(64)
+    torch.manual_seed(5)
+    terms = m._smoothness_terms(d)
+    with torch.no_grad():
+        mu = lambda x: np.tanh(m.actor.get_action_dist_params(x)[0].numpy())  # noqa: E731
+        a, a2 = mu(d.observations), mu(d.next_observations)
+        torch.manual_seed(5)
+        noisy = d.observations + 0.1 * torch.randn_like(d.observations)
+        a3 = mu(noisy)
+    temporal = 0.3 * np.mean(np.sqrt(((a - a2) ** 2).sum(axis=1)))
+    spatial = 0.7 * np.mean(np.sqrt(((a - a3) ** 2).sum(axis=1)))
+    assert float(terms["smooth_temporal"].detach()) == pytest.approx(temporal, rel=1e-5)
+    assert float(terms["smooth_spatial"].detach()) == pytest.approx(spatial, rel=1e-5)
+
+
+def test_temporal_term_smooths_the_actor():
+    """From the same initial networks and buffer, 300 gradient steps with a large
+    temporal weight leave the actor's step-to-step action change well below plain
+    SAC's, which the same steps leave where its critic takes it."""
+    plain, smooth = _model(), _model()
+    smooth.set_smoothness({"temporal": 1.0})
+    for m in (plain, smooth):
+        m.train(gradient_steps=300, batch_size=64)
+    c_plain, c_smooth = _consecutive_change(plain), _consecutive_change(smooth)
+    assert c_smooth < 0.5 * c_plain, (c_smooth, c_plain)
+
+
+def test_plain_when_off_and_the_zip_is_plain_sac(tmp_path):
+    """Without smoothness (or anchor) train() is SB3's: the same networks bit for bit
+    as stable_baselines3.SAC's after the same updates. A smoothed model saves as a SAC
+    zip that SB3's SAC loads and that acts the same."""
+    from stable_baselines3 import SAC
+
+    ours = _model(seed=3)
+    ref = SAC("MlpPolicy", gym.make("Pendulum-v1"), seed=3, learning_starts=0, batch_size=64,
+              buffer_size=5000, policy_kwargs=dict(net_arch=[32, 32]), device="cpu")  # fmt: skip
+    ref.replay_buffer = ours.replay_buffer
+    ref.set_logger(ours.logger)
+    for a, b in zip(ours.policy.parameters(), ref.policy.parameters(), strict=True):
+        assert torch.equal(a, b)  # the same seed: the same initial networks
+    for m in (ours, ref):
+        np.random.seed(11)  # the replay buffer samples from numpy's global generator
+        torch.manual_seed(11)
+        m.train(gradient_steps=20, batch_size=64)
+    for a, b in zip(ours.policy.parameters(), ref.policy.parameters(), strict=True):
+        assert torch.equal(a, b)
+
+    sm = _model(seed=4)
+    sm.set_smoothness({"temporal": 0.5, "spatial": 0.5})
+    sm.train(gradient_steps=5, batch_size=64)
+    path = tmp_path / "smooth.zip"
+    sm.save(path)
+    back = SAC.load(path, device="cpu")
+    obs = np.random.default_rng(0).normal(size=(16, 3)).astype(np.float32)
+    np.testing.assert_array_equal(
+        back.predict(obs, deterministic=True)[0], sm.predict(obs, deterministic=True)[0]
+    )
