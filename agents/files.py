@@ -191,7 +191,9 @@ def load_model(cls, path, **kwargs):
     """``cls.load(path, **kwargs)`` (an SB3 algorithm class) after
     :func:`read_policy_zip`, with SB3's own failures as a ValueError naming the file."""
     info = read_policy_zip(path)
-    want = cls.__name__.lower()
+    # the SB3 algorithm the class is (agents.sac's SAC subclass loads SAC zips)
+    base = next((c for c in cls.__mro__ if c.__module__.startswith("stable_baselines3")), cls)
+    want = base.__name__.lower()
     if info["algo"] is not None and not want.startswith(info["algo"]):
         raise ValueError(f"{path}: a {info['algo'].upper()} model where {cls.__name__} was asked")
     try:

@@ -107,6 +107,8 @@ def regularized_sac():
             self._update_learning_rate(opts)
             logs = {"critic_loss": [], "actor_loss": [], "ent_coef": []}
             for k in range(gradient_steps):
+                if self.use_sde:  # SB3's own order: new gSDE noise for each gradient step
+                    self.actor.reset_noise()
                 d = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
                 a_pi, logp = self.actor.action_log_prob(d.observations)
                 logp = logp.reshape(-1, 1)

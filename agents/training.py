@@ -149,7 +149,8 @@ def train_sb3(args) -> str:
             raise ValueError(f"smoothness={smoothness!r}: a SAC hyperparameter (--algo sac)")
         from agents.sac import check_smoothness
 
-        check_smoothness(smoothness)  # a bad value: a ValueError before the run directory
+        # a bad value: a ValueError before the run directory; the completed dict is recorded
+        smoothness = check_smoothness(smoothness)
     run = run_dir_for(args, env_kwargs)
     os.makedirs(run, exist_ok=True)
     cls = {"ppo": PPO, "sac": SAC}[args.algo]
@@ -200,7 +201,7 @@ def train_sb3(args) -> str:
         )
 
     if smoothness is not None:
-        model.set_smoothness(smoothness)  # on a resumed run too: the zip loads as plain SAC
+        model.set_smoothness(smoothness)  # on a resumed run too, from its args.yml
     bc = None
     if args.bc and not resumed:
         import numpy as np

@@ -140,6 +140,33 @@ def test_sac_smoke(runner, tmp_path):
     assert (tmp_path / "sac" / "vecnormalize.pkl").exists()
 
 
+def test_sac_smoothness_records_and_resumes(runner, tmp_path):
+    """--hyperparams smoothness=...: SAC with the smoothness terms (agents/sac.py); the
+    completed dict is in config.yml, the terms are in the log, and --resume continues
+    the run with them (its zip is a SAC zip, loaded into the same class)."""
+    extra = ["--hyperparams", "learning_starts=50", "smoothness={'temporal': 0.01}",
+             "--verbose", "1"]  # fmt: skip
+    p = _train(runner, tmp_path, "sac", 200, extra)
+    assert p.returncode == 0, p.stderr[-3000:]
+    run = tmp_path / "sac"
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    assert cfg["hyperparams"]["smoothness"] == {"temporal": 0.01, "spatial": 0.0, "sigma": 0.05}
+    assert "smooth_temporal" in p.stdout
+    p = runner(["train.py", "--resume", str(run), "--timesteps", "300", "--no-progress",
+                "--verbose", "1"])  # fmt: skip
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "resuming from" in p.stdout
+    from stable_baselines3 import SAC
+
+    # the resumed model trained with the terms: they are saved with it (and unused by SAC)
+    back = SAC.load(run / "model.zip", device="cpu")
+    assert back.num_timesteps >= 300 and back.smoothness["temporal"] == 0.01
+    # a SAC-only hyperparameter: PPO refuses it before any run directory exists
+    p = _train(runner, tmp_path / "ppo", "ppo", 64, ["--hyperparams", "smoothness={}"])
+    assert p.returncode != 0 and "a SAC hyperparameter (--algo sac)" in p.stderr
+    assert not (tmp_path / "ppo").exists()
+
+
 def test_sac_bc_warm_start(runner, tmp_path):
     """--algo sac --bc pid: the clone's actor (mean and log-std head), its recorded
     transitions (DAgger's included) in the replay buffer, the critics fitted with the
