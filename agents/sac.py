@@ -53,7 +53,7 @@ def check_smoothness(smoothness) -> dict:
         if not isinstance(v, int | float) or isinstance(v, bool) or not np.isfinite(v) or v < 0:
             raise ValueError(f"smoothness[{k!r}]={v!r}: must be a finite number >= 0")
         out[k] = float(v)
-    if (out["spatial"] > 0) and not out["sigma"] > 0:
+    if out["spatial"] > 0 and not out["sigma"] > 0:
         raise ValueError(f"smoothness['sigma']={out['sigma']!r}: must be > 0 with a spatial term")
     return out
 
@@ -126,16 +126,16 @@ def regularized_sac():
                 q = torch.min(q, dim=1, keepdim=True)[0]
                 sac = (ent_coef * logp - q).mean() / q.abs().mean().detach().clamp_min(1e-6)
                 terms = {}
+                mean = self._mean_action(d.observations)  # the terms' common m(s)
                 if self._anchored():
                     with torch.no_grad():
                         ref = torch.tanh(
                             self.anchor_actor.get_action_dist_params(d.observations)[0]
                         )
-                    mean = self._mean_action(d.observations)
                     terms["anchor_loss"] = ((mean - ref) ** 2).sum(dim=1).mean()
                     sac = self.anchor_weight * sac
                 if self.smoothness is not None:
-                    terms.update(self._smoothness_terms(d))
+                    terms.update(self._smoothness_terms(d, mean))
                 loss = sac + sum(terms.values())
                 self.actor.optimizer.zero_grad()
                 loss.backward()
@@ -148,10 +148,10 @@ def regularized_sac():
             for key, v in logs.items():
                 self.logger.record(f"train/{key}", float(np.mean(v)))
 
-        def _smoothness_terms(self, d) -> dict:
-            """The weighted temporal and spatial terms on the replay sample ``d``."""
+        def _smoothness_terms(self, d, mean) -> dict:
+            """The weighted temporal and spatial terms on the replay sample ``d``, whose
+            deterministic actions m(s) are ``mean``."""
             s = self.smoothness
-            mean = self._mean_action(d.observations)
             out = {}
 
             def dist(a, b):  # Euclidean over the channels, smooth at 0

@@ -25,31 +25,38 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("run", help="a train.py SAC run directory (model.zip, vecnormalize.pkl)")
+    ap.add_argument("run", help="a train.py SAC run directory (its model.zip) or a SAC .zip")
     ap.add_argument("--seed", type=int, default=100000, help="the episode's reset seed")
     a = ap.parse_args(argv)
+    path = os.path.join(a.run, "model.zip") if os.path.isdir(a.run) else a.run
+    try:
+        return report(path, a.seed)
+    except ValueError as e:  # a missing or damaged file, or not a SAC model: one line
+        raise SystemExit(f"critic_action_gradient.py: {e}") from None
 
+
+def report(model_path: str, seed: int) -> dict:
+    """Fly the episode and print (and return) the figures of the module docstring."""
     import gymnasium as gym
     import torch
-    import yaml
-    from stable_baselines3 import SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     import morphgym  # noqa: F401  (registers the envs)
+    from agents.policies import SB3Policy
 
-    with open(os.path.join(a.run, "config.yml")) as f:
-        cfg = yaml.safe_load(f)
-    venv = DummyVecEnv([lambda: gym.make(cfg["env_id"], **cfg["env_kwargs"])])
-    venv = VecNormalize.load(os.path.join(a.run, "vecnormalize.pkl"), venv)
-    venv.training, venv.norm_reward = False, False
-    model = SAC.load(os.path.join(a.run, "model.zip"), device="cpu")
-    venv.seed(a.seed)
-    obs, seen = venv.reset(), []
-    while True:
-        seen.append(obs[0].copy())
-        obs, _, done, _ = venv.step(model.predict(obs, deterministic=True)[0])
-        if done[0]:
-            break
+    probe = SB3Policy(model_path)  # every file checked: a ValueError naming a bad one
+    if probe.meta["algo"] != "sac":
+        raise ValueError(f"{model_path}: a {probe.meta['algo'].upper()} model; needs SAC")
+    env = gym.make(probe.meta.get("env_id", "MorphingGullWing-v1"), **probe.env_kwargs)
+    policy = SB3Policy(model_path, env=env)  # checked against the env
+    model, vn = policy.model, policy.vn
+    obs, _ = env.reset(seed=seed)
+    seen, done = [], False
+    while not done:
+        o = np.asarray(obs, np.float32)
+        seen.append(vn.normalize_obs(o[None])[0] if vn is not None else o)
+        obs, _, te, tr, _ = env.step(policy(obs))
+        done = te or tr
+    env.close()
     o = torch.as_tensor(np.array(seen))
     with torch.no_grad():
         act = torch.tanh(model.actor.get_action_dist_params(o)[0])

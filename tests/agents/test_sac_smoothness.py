@@ -73,7 +73,7 @@ def test_terms_equal_their_formula():
     m.set_smoothness({"temporal": 0.3, "spatial": 0.7, "sigma": 0.1})
     d = m.replay_buffer.sample(64)
     torch.manual_seed(5)
-    terms = m._smoothness_terms(d)
+    terms = m._smoothness_terms(d, m._mean_action(d.observations))
     with torch.no_grad():
         mu = lambda x: np.tanh(m.actor.get_action_dist_params(x)[0].numpy())  # noqa: E731
         a, a2 = mu(d.observations), mu(d.next_observations)
@@ -128,3 +128,21 @@ def test_plain_when_off_and_the_zip_is_plain_sac(tmp_path):
     np.testing.assert_array_equal(
         back.predict(obs, deterministic=True)[0], sm.predict(obs, deterministic=True)[0]
     )
+
+
+def test_gradient_probe_names_a_bad_model():
+    """scripts/critic_action_gradient.py: a missing file or a PPO model is one line."""
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).parents[2] / "scripts" / "critic_action_gradient.py"
+    spec = importlib.util.spec_from_file_location("critic_action_gradient", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    with pytest.raises(SystemExit) as e:
+        mod.main(["/nonexistent/model.zip"])
+    assert "/nonexistent/model.zip" in str(e.value) and "no such file" in str(e.value)
+    ppo = path.parents[1] / "agents" / "pretrained" / "ppo_antisymmetric_v1.zip"
+    with pytest.raises(SystemExit) as e:
+        mod.main([str(ppo)])
+    assert "a PPO model; needs SAC" in str(e.value)
