@@ -54,7 +54,8 @@ AUX = ("airspeed", "alpha", "beta", "roll", "pitch", "heading", "heading_error",
 P_VREF, P_HREF, P_PSIREF, P_RREF, P_TMAX, P_TARGET = 0, 1, 2, 3, 4, 5
 P_ALTBAND, P_VBAND, P_MAXROLL, P_MAXPITCH, P_MAXRATIO = 6, 7, 8, 9, 10
 P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, 10 of them
-N_PAR = P_W + 10
+P_SHAPE = P_W + 10  # the index of reward_shape in tasks.REWARD_SHAPES (0 quadratic)
+N_PAR = P_W + 11
 
 
 # The kernels' arguments as named records (NamedTuples of arrays and scalars: numba
@@ -235,8 +236,11 @@ R_PITCHRATE = _tasks.PITCH_RATE_SCALE
 
 
 @njit(cache=True)
-def _sat(e, s):
+def _sat(e, s, shape):
+    """tasks.penalty: shape 0 quadratic min(x^2, 1), 1 asymptotic |x| / (1 + |x|)."""
     x = e / s
+    if shape == 1:
+        return abs(x) / (1.0 + abs(x))
     return min(x * x, 1.0)
 
 
@@ -265,17 +269,18 @@ def post_step_into(y, n, par, task, prev_a, obs, aux, terms):
         code = PITCH
     elif ratio > par[P_MAXRATIO]:
         code = MORPH_VELOCITY
-    w = par[P_W:]
+    w = par[P_W : P_W + 10]
+    sh = int(par[P_SHAPE])
     terms[0] = w[0]
-    terms[1] = -w[1] * _sat(e, R_HEADING)
-    terms[2] = -w[2] * _sat(dh, R_ALT)
-    terms[3] = -w[3] * _sat(V - par[P_VREF], R_V)
-    terms[4] = -w[4] * _sat(beta, R_BETA)
+    terms[1] = -w[1] * _sat(e, R_HEADING, sh)
+    terms[2] = -w[2] * _sat(dh, R_ALT, sh)
+    terms[3] = -w[3] * _sat(V - par[P_VREF], R_V, sh)
+    terms[4] = -w[4] * _sat(beta, R_BETA, sh)
     terms[5] = -w[5] * min(par[P_DASQ] / 4.0, 1.0)
     terms[6] = -w[6] * min(aux[10] / (R_P * R_P), 1.0)
     terms[7] = -w[7] if code != OK else 0.0
-    terms[8] = -w[8] * _sat(y[10], R_ROLLRATE) if w[8] != 0.0 else 0.0  # p, the roll rate
-    terms[9] = -w[9] * _sat(y[11], R_PITCHRATE) if w[9] != 0.0 else 0.0  # q, the pitch rate
+    terms[8] = -w[8] * _sat(y[10], R_ROLLRATE, sh) if w[8] != 0.0 else 0.0  # p, roll rate
+    terms[9] = -w[9] * _sat(y[11], R_PITCHRATE, sh) if w[9] != 0.0 else 0.0  # q, pitch rate
     et = par[P_TARGET] - yaw
     et = (et + math.pi) % (2.0 * math.pi) - math.pi
     aux[11] = et

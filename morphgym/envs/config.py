@@ -22,7 +22,7 @@ import numpy as np
 from morphgym.dynamics.eom import check_wind_e
 from morphgym.envs.actions import ACTION_MODES, ACTION_NAMES, DEFAULT_ACTION_RATE
 from morphgym.envs.quality import SuccessCriterion
-from morphgym.envs.tasks import HeadingProfile, check_weights
+from morphgym.envs.tasks import REWARD_SHAPES, HeadingProfile, check_weights
 from morphgym.envs.turbulence import w20_of
 
 RENDER_MODES = ("human", "rgb_array")
@@ -163,6 +163,7 @@ class EnvConfig:
     turbulence: object = "task"  # "task" -> "moderate" for hold, else "none"
     sensor_noise: float = 0.0
     reward_weights: dict | None = None
+    reward_shape: str = "quadratic"  # the error penalties' form (tasks.REWARD_SHAPES)
     observation: str = "box"
     step_diagnostics: bool = False
     max_morph_velocity_ratio: float | None = None
@@ -281,6 +282,7 @@ class EnvConfig:
         self.turbulence = turbulence
         self.sensor_noise = check_number("sensor_noise", self.sensor_noise, 0.0, 10.0)
         self.weights = check_weights(self.reward_weights)
+        self.reward_shape = check_choice("reward_shape", self.reward_shape, REWARD_SHAPES)
         self.step_diagnostics = check_flag("step_diagnostics", self.step_diagnostics)
         self.max_morph_velocity_ratio = _optional(
             check_number, "max_morph_velocity_ratio", self.max_morph_velocity_ratio, 0.0,
@@ -367,7 +369,7 @@ ENV_ATTRIBUTES = (
     "heading_change", "turn_rate", "turn_accel", "turn_start", "airspeed_range",
     "altitude_range", "perturbation_scale", "actuator_omega", "actuator_omega_range",
     "mass_scale_range", "inertia_scale_range", "wind_e", "w20", "turbulence", "sensor_noise",
-    "weights", "step_diagnostics", "max_morph_velocity_ratio", "altitude_band",
+    "weights", "reward_shape", "step_diagnostics", "max_morph_velocity_ratio", "altitude_band",
     "airspeed_band", "max_roll", "max_pitch", "success_heading_tol", "success_altitude_tol",
     "success_hold_s", "criterion", "actuator_rate_limit", "action_names", "action_mode",
     "action_rate", "command_margin_deg",

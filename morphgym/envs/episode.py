@@ -18,7 +18,7 @@ import numpy as np
 from morphgym.dynamics.status import TERMINATION, Status
 from morphgym.envs import _kernels as K
 from morphgym.envs.quality import is_success, window_checks
-from morphgym.envs.tasks import REWARD_TERMS
+from morphgym.envs.tasks import REWARD_SHAPES, REWARD_TERMS
 
 # the diagnostics of a step (step_diagnostics=True), in the rows of its (10, 3) array:
 # the morphing moments and forces, then the aerodynamic force and moment (body axes)
@@ -181,7 +181,8 @@ def step_parameters(airspeed_ref, altitude_ref, thrust_max, heading_target, conf
     )
     par[K.P_HTOL] = cfg.success_heading_tol
     par[K.P_ATOL] = cfg.success_altitude_tol
-    par[K.P_W :] = [cfg.weights[k] for k in REWARD_TERMS]
+    par[K.P_W : K.P_W + len(REWARD_TERMS)] = [cfg.weights[k] for k in REWARD_TERMS]
+    par[K.P_SHAPE] = REWARD_SHAPES.index(cfg.reward_shape)
     return par
 
 

@@ -97,7 +97,9 @@ class MorphingGullWingEnv(gym.Env):
 
     ## Rewards
     ``sum(info["reward_terms"].values())`` exactly: the terms of
-    :data:`~morphgym.envs.tasks.REWARD_TERMS` weighted by ``reward_weights``.
+    :data:`~morphgym.envs.tasks.REWARD_TERMS` weighted by ``reward_weights``. The error
+    penalties are ``min((e / scale)^2, 1)``, or with ``reward_shape="asymptotic"``
+    ``|e / scale| / (1 + |e / scale|)``, which keeps a slope at zero error.
 
     ## Starting State
     The level trim at the reference airspeed on the env's mesh (on a 1 m/s grid,
@@ -154,6 +156,7 @@ class MorphingGullWingEnv(gym.Env):
         turbulence="task",
         sensor_noise: float = 0.0,
         reward_weights: dict | None = None,
+        reward_shape: str = "quadratic",
         observation: str = "box",
         step_diagnostics: bool = False,
         max_morph_velocity_ratio: float | None = None,

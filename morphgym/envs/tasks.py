@@ -117,6 +117,10 @@ SIDESLIP_SCALE = math.radians(5.0)
 MORPH_RATE_SCALE = 2.0  # rad/s
 ROLL_RATE_SCALE = math.radians(10.0)  # rad/s, the body roll rate p
 PITCH_RATE_SCALE = math.radians(10.0)  # rad/s, the body pitch rate q
+# the penalties' shape of the error-scaled x = e / scale (reward_shape): "quadratic"
+# min(x^2, 1), flat near zero; "asymptotic" |x| / (1 + |x|), a slope of 1 at zero, so that
+# an error of a few percent of its scale still costs a few percent of the term's weight
+REWARD_SHAPES = ("quadratic", "asymptotic")
 
 
 def check_weights(weights) -> dict:
@@ -142,18 +146,26 @@ def check_weights(weights) -> dict:
     return w
 
 
-def _sat(e: float, scale: float) -> float:
+def penalty(e: float, scale: float, shape: str = "quadratic") -> float:
+    """The error penalty in [0, 1] of error ``e`` at ``scale`` (REWARD_SHAPES)."""
     x = e / scale
+    if shape == "asymptotic":
+        return abs(x) / (1.0 + abs(x))
     return min(x * x, 1.0)
 
 
 def reward_terms(w, e_psi, e_h, e_V, beta, da_sq_mean, p_sq_mean, terminated,
-                 roll_rate=0.0, pitch_rate=0.0) -> dict:  # fmt: skip
+                 roll_rate=0.0, pitch_rate=0.0, shape="quadratic") -> dict:  # fmt: skip
     """The named reward terms (see the env docstring); their sum is the reward.
 
     ``roll_rate``, ``pitch_rate``: the body rates p and q (rad/s); their terms damp a
     rocking bank and porpoising, which the tracking terms do not see (weights of 0 leave
-    the reward's bits as they were)."""
+    the reward's bits as they were). ``shape``: the env's ``reward_shape``, the form of
+    the six error penalties (:func:`penalty`)."""
+
+    def _sat(e, scale):
+        return penalty(e, scale, shape)
+
     return {
         "alive": w["alive"],
         "heading": -w["heading"] * _sat(e_psi, HEADING_SCALE),
@@ -178,4 +190,13 @@ def total(terms: dict) -> float:
     return r
 
 
-__all__ = ["HeadingProfile", "REWARD_TERMS", "DEFAULT_WEIGHTS", "reward_terms", "total", "wrap"]
+__all__ = [
+    "DEFAULT_WEIGHTS",
+    "REWARD_SHAPES",
+    "REWARD_TERMS",
+    "HeadingProfile",
+    "penalty",
+    "reward_terms",
+    "total",
+    "wrap",
+]

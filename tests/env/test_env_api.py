@@ -164,9 +164,10 @@ def test_antisymmetric_positive_is_the_right_turn_sense():
     assert gr < g0 and gl >= g0
 
 
-def test_reward_terms_sum_to_reward_exactly():
+@pytest.mark.parametrize("shape", ["quadratic", "asymptotic"])
+def test_reward_terms_sum_to_reward_exactly(shape):
     env = make(reward_weights={"morph_energy": 0.05, "termination": 5.0, "roll_rate": 0.1,
-                               "pitch_rate": 0.1})  # fmt: skip
+                               "pitch_rate": 0.1}, reward_shape=shape)  # fmt: skip
     env.reset(seed=1)
     rng = np.random.default_rng(1)
     seen = 0
@@ -189,7 +190,7 @@ def test_reward_terms_sum_to_reward_exactly():
         psq = float(np.mean(u._state.p**2))
         ref = reward_terms(u.weights, info["heading_error"], info["altitude_error"],
                            info["airspeed_error"], info["beta"], da_sq(u), psq, te,
-                           u._state.omega_b[0], u._state.omega_b[1])  # fmt: skip
+                           u._state.omega_b[0], u._state.omega_b[1], shape)  # fmt: skip
         for k in REWARD_TERMS:
             assert terms[k] == pytest.approx(ref[k], rel=1e-9, abs=1e-12), k
         seen += terms["control_rate"] != 0.0 and terms["roll_rate"] != 0.0

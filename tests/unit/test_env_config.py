@@ -27,6 +27,7 @@ from morphgym.envs.config import ENV_ATTRIBUTES, EnvConfig
         ({"success_no_stop_contact": "yes"}, "success_no_stop_contact='yes': expected True"),
         ({"wind_e": (0, 0, 60)}, "wind_e=(0, 0, 60): expected 3 finite numbers (NED, m/s)"),
         ({"reward_weights": {"speed": 1.0}}, "reward_weights['speed']: unknown term"),
+        ({"reward_shape": "cubic"}, "reward_shape='cubic'; allowed: 'quadratic', 'asymptotic'"),
         ({"turbulence": "storm"}, "turbulence='storm'; allowed:"),
         ({"trim_gull_deg": 50}, "trim_gull_deg=50.0: must be a finite number in [-35.0, 45.0]"),
         ({"actuator_rate_limit_deg_s": (40, 0)}, "actuator_rate_limit_deg_s[1]=0.0"),
@@ -88,3 +89,15 @@ def test_every_env_attribute_is_a_config_field():
     c = EnvConfig()
     for name in ENV_ATTRIBUTES:
         assert hasattr(c, name), name
+
+
+def test_the_reward_shapes_closed_forms():
+    """tasks.penalty: min(x^2, 1) and |x| / (1 + |x|) of x = e / scale, at hand-worked
+    points; the asymptotic form's slope at zero is 1 / scale and it never saturates."""
+    from morphgym.envs.tasks import penalty
+
+    assert penalty(0.5, 2.0) == 0.0625 and penalty(-3.0, 2.0) == 1.0
+    assert penalty(0.5, 2.0, "asymptotic") == 0.2  # x = 0.25: 0.25 / 1.25
+    assert penalty(-6.0, 2.0, "asymptotic") == 0.75  # x = -3: 3 / 4
+    assert penalty(1e-6, 1.0, "asymptotic") == pytest.approx(1e-6, rel=1e-5)
+    assert penalty(1e6, 1.0, "asymptotic") < 1.0
