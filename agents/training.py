@@ -9,6 +9,7 @@ checkpoints/, tb/, monitor/, timing.yml).
 
 from __future__ import annotations
 
+import math
 import os
 import shlex
 import sys
@@ -30,6 +31,27 @@ def _eval_kwargs_string(s):
     import torch.nn as nn
 
     return eval(s, {"__builtins__": {}}, {"dict": dict, "nn": nn})  # noqa: S307
+
+
+# the hyperparameters that take rl-zoo's "lin_<x>" (kept as the string in config.yml)
+SCHEDULED = ("learning_rate", "clip_range")
+
+
+def linear_schedule(key: str, v: str):
+    """rl-zoo's ``lin_<x>``: a value falling linearly from x at the start of training to 0
+    at its end (SB3's ``LinearSchedule`` of the progress remaining); any other string is a
+    ValueError naming ``key``."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    x = None
+    if v.startswith("lin_"):
+        try:
+            x = float(v[4:])
+        except ValueError:
+            x = None
+    if x is None or not math.isfinite(x) or x <= 0.0:
+        raise ValueError(f"{key}={v!r}: expected a number or 'lin_<x>' with x > 0")
+    return LinearSchedule(x, 0.0, 1.0)
 
 
 def resolve(args) -> tuple[dict, dict, dict]:
@@ -54,9 +76,9 @@ def resolve(args) -> tuple[dict, dict, dict]:
         norm = {}
     if "policy_kwargs" in hp:
         hp["policy_kwargs"] = _eval_kwargs_string(hp["policy_kwargs"])
-    for k in ("learning_rate", "clip_range"):
+    for k in SCHEDULED:
         if isinstance(hp.get(k), str):
-            raise ValueError(f"{k}={hp[k]!r}: schedules are not supported, give a number")
+            linear_schedule(k, hp[k])  # a bad string: a ValueError before the run directory
     if args.n_envs is None:
         args.n_envs = n_envs
     if args.timesteps is None:
@@ -197,8 +219,9 @@ def train_sb3(args) -> str:
             verbose=args.verbose,
             device=args.device,
             tensorboard_log=os.path.join(run, "tb"),
-            **hp,
-        )
+            **{k: linear_schedule(k, v) if k in SCHEDULED and isinstance(v, str) else v
+               for k, v in hp.items()},
+        )  # fmt: skip
 
     if smoothness is not None:
         model.set_smoothness(smoothness)  # on a resumed run too, from its args.yml

@@ -134,10 +134,19 @@ def test_bc_on_rate_actions_is_a_one_line_error(runner, tmp_path):
 
 
 def test_sac_smoke(runner, tmp_path):
-    p = _train(runner, tmp_path, "sac", 200, ["--hyperparams", "learning_starts=50"])
+    """With rl-zoo's linear learning-rate schedule: config.yml keeps the string, and
+    the saved model's schedule falls from 1e-3 to 0 over the run."""
+    p = _train(runner, tmp_path, "sac", 200,
+               ["--hyperparams", "learning_starts=50", "learning_rate=lin_1e-3"])  # fmt: skip
     assert p.returncode == 0, p.stderr[-3000:]
     assert (tmp_path / "sac" / "model.zip").exists()
     assert (tmp_path / "sac" / "vecnormalize.pkl").exists()
+    cfg = yaml.safe_load((tmp_path / "sac" / "config.yml").read_text())
+    assert cfg["hyperparams"]["learning_rate"] == "lin_1e-3"
+    from stable_baselines3 import SAC
+
+    back = SAC.load(tmp_path / "sac" / "model.zip", device="cpu")
+    assert [back.lr_schedule(x) for x in (1.0, 0.25, 0.0)] == pytest.approx([1e-3, 2.5e-4, 0])
 
 
 def test_sac_smoothness_records_and_resumes(runner, tmp_path):
@@ -223,6 +232,8 @@ def test_sac_bc_warm_start(runner, tmp_path):
         (["--env-kwargs", "actuation"], "expected key=value"),
         (["--env-kwargs", "actuation=sideways", "--timesteps", "1"], "actuation='sideways'"),
         (["--resume", "/nonexistent/run"], "no such run directory"),
+        (["--hyperparams", "learning_rate=exp_3", "--timesteps", "1"],
+         "learning_rate='exp_3': expected a number or 'lin_<x>' with x > 0"),
     ],
 )
 def test_train_bad_arguments_one_line(runner, args, msg):
