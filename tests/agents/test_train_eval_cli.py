@@ -232,8 +232,10 @@ def test_sac_bc_warm_start(runner, tmp_path):
         (["--env-kwargs", "actuation"], "expected key=value"),
         (["--env-kwargs", "actuation=sideways", "--timesteps", "1"], "actuation='sideways'"),
         (["--resume", "/nonexistent/run"], "no such run directory"),
-        (["--hyperparams", "learning_rate=exp_3", "--timesteps", "1"],
-         "learning_rate='exp_3': expected a number or 'lin_<x>' with x > 0"),
+        (
+            ["--hyperparams", "learning_rate=exp_3", "--timesteps", "1"],
+            "learning_rate='exp_3': expected a number or 'lin_<x>' with x > 0",
+        ),
     ],
 )
 def test_train_bad_arguments_one_line(runner, args, msg):
