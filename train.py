@@ -66,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--hyperparams",
         nargs="*",
         metavar="KEY=VALUE",
-        help="hyperparameters over the YAML's, e.g. learning_rate=1e-4",
+        help="hyperparameters over the YAML's, e.g. learning_rate=1e-4 or lin_3e-4",
     )
     p.add_argument(
         "--conf-file",

@@ -33,7 +33,7 @@ def test_stale_numba_cache_is_cleared_with_a_new_code_key(tmp_path):
     when the code key changes: the files numba wrote for a kernel are found and
     removed, and nothing else in the cache folder is touched."""
     code = (
-        "from morphgym.envs import _kernels as K; K._sat(1.0, 2.0)\n"
+        "from morphgym.envs import _kernels as K; K._sat(1.0, 2.0, 0)\n"
         "from morphgym.warmup import numba_cache_files as f; print(len(f()))\n"
     )
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
