@@ -53,9 +53,10 @@ AUX = ("airspeed", "alpha", "beta", "roll", "pitch", "heading", "heading_error",
 # par: the scalar inputs of observe_into and post_step_into, by index
 P_VREF, P_HREF, P_PSIREF, P_RREF, P_TMAX, P_TARGET = 0, 1, 2, 3, 4, 5
 P_ALTBAND, P_VBAND, P_MAXROLL, P_MAXPITCH, P_MAXRATIO = 6, 7, 8, 9, 10
-P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, 10 of them
-P_SHAPE = P_W + 10  # the index of reward_shape in tasks.REWARD_SHAPES (0 quadratic)
-N_PAR = P_W + 11
+P_HTOL, P_ATOL, P_DASQ, P_SIMSTOP, P_W = 11, 12, 13, 14, 15  # weights from P_W, N_W of them
+N_W = len(_tasks.REWARD_TERMS)
+P_SHAPE = P_W + N_W  # the index of reward_shape in tasks.REWARD_SHAPES (0 quadratic)
+N_PAR = P_SHAPE + 1
 
 
 # The kernels' arguments as named records (NamedTuples of arrays and scalars: numba
@@ -269,7 +270,7 @@ def post_step_into(y, n, par, task, prev_a, obs, aux, terms):
         code = PITCH
     elif ratio > par[P_MAXRATIO]:
         code = MORPH_VELOCITY
-    w = par[P_W : P_W + 10]
+    w = par[P_W : P_W + N_W]
     sh = int(par[P_SHAPE])
     terms[0] = w[0]
     terms[1] = -w[1] * _sat(e, R_HEADING, sh)

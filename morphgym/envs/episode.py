@@ -181,7 +181,7 @@ def step_parameters(airspeed_ref, altitude_ref, thrust_max, heading_target, conf
     )
     par[K.P_HTOL] = cfg.success_heading_tol
     par[K.P_ATOL] = cfg.success_altitude_tol
-    par[K.P_W : K.P_W + len(REWARD_TERMS)] = [cfg.weights[k] for k in REWARD_TERMS]
+    par[K.P_W : K.P_SHAPE] = [cfg.weights[k] for k in REWARD_TERMS]
     par[K.P_SHAPE] = REWARD_SHAPES.index(cfg.reward_shape)
     return par
 
