@@ -42,6 +42,7 @@ S_RREF = 0.2  # rad/s
 S_ALT = 50.0  # m
 S_CLIMB = 10.0  # m/s
 S_MORPH_RATE = 5.0  # rad/s
+S_TOGO = 1.0  # rad, the heading to go (observe_heading_to_go)
 OBS_CLIP = 10.0
 N_FLIGHT = 15  # observation entries before the morph block
 
@@ -135,8 +136,10 @@ class BatchRows(NamedTuple):
 def observe_into(y, n, par, psi_ref, r_ref, task, prev_a, obs, aux):
     """Fill obs (15 + 2n + 1 + n_act,) float32 and aux (11,) float64 from state y, at
     the reference heading psi_ref (rad) and rate r_ref (rad/s); par: the episode's
-    parameters (its reference airspeed and altitude, the full thrust), task: a
-    :class:`TaskArrays` (the wind and the morph scaling)."""
+    parameters (its reference airspeed and altitude, the full thrust, the target
+    heading), task: a :class:`TaskArrays` (the wind and the morph scaling). An obs one
+    entry longer (``observe_heading_to_go``) ends with the reference's heading still to
+    turn, wrap(target - psi_ref) / S_TOGO."""
     V_ref, h_ref, tmax = par[P_VREF], par[P_HREF], par[P_TMAX]
     wind_e, q_mid, q_half, lever = task.wind_e, task.q_mid, task.q_half, task.lever
     c00, c01, c02, c10, c11, c12, c20, c21, c22 = dcm_entries(y[3], y[4], y[5], y[6])
@@ -181,8 +184,12 @@ def observe_into(y, n, par, psi_ref, r_ref, task, prev_a, obs, aux):
         psq += pi_ * pi_
     obs[N_FLIGHT + 2 * n] = y[13 + 2 * n] / tmax
     k0 = N_FLIGHT + 2 * n + 1
-    for i in range(prev_a.shape[0]):
+    m = prev_a.shape[0]
+    for i in range(m):
         obs[k0 + i] = prev_a[i]
+    if obs.shape[0] > k0 + m:
+        togo = par[P_TARGET] - psi_ref
+        obs[k0 + m] = ((togo + math.pi) % (2.0 * math.pi) - math.pi) / S_TOGO
     for i in range(obs.shape[0]):
         if obs[i] > OBS_CLIP:
             obs[i] = OBS_CLIP

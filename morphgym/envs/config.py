@@ -165,6 +165,8 @@ class EnvConfig:
     reward_weights: dict | None = None
     reward_shape: str = "quadratic"  # the error penalties' form (tasks.REWARD_SHAPES)
     observation: str = "box"
+    # append the reference's heading still to turn (target - psi_ref) to the observation
+    observe_heading_to_go: bool = False
     step_diagnostics: bool = False
     max_morph_velocity_ratio: float | None = None
     altitude_band_m: float = 100.0
@@ -284,6 +286,8 @@ class EnvConfig:
         self.weights = check_weights(self.reward_weights)
         self.reward_shape = check_choice("reward_shape", self.reward_shape, REWARD_SHAPES)
         self.step_diagnostics = check_flag("step_diagnostics", self.step_diagnostics)
+        self.observe_heading_to_go = check_flag("observe_heading_to_go",
+                                                self.observe_heading_to_go)  # fmt: skip
         self.max_morph_velocity_ratio = _optional(
             check_number, "max_morph_velocity_ratio", self.max_morph_velocity_ratio, 0.0,
             10.0, True,
@@ -365,7 +369,7 @@ class EnvConfig:
 # env.config.dt): the names it has always had
 ENV_ATTRIBUTES = (
     "render_mode", "model", "actuation", "trim_gull_deg", "task", "integrator", "aero",
-    "observation", "rtol", "control_hz", "dt", "substeps", "episode_s", "max_steps",
+    "observation", "observe_heading_to_go", "rtol", "control_hz", "dt", "substeps", "episode_s", "max_steps",
     "heading_change", "turn_rate", "turn_accel", "turn_start", "airspeed_range",
     "altitude_range", "perturbation_scale", "actuator_omega", "actuator_omega_range",
     "mass_scale_range", "inertia_scale_range", "wind_e", "w20", "turbulence", "sensor_noise",

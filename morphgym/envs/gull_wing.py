@@ -93,7 +93,8 @@ class MorphingGullWingEnv(gym.Env):
     ``Box(-10, 10, (15 + 2 n + 1 + n_act,))`` (29 independent, 28 antisymmetric) of
     normalised flight, rates, attitude, tracking, morph, thrust and previous-action
     entries (``observation="dict"``: the same as groups), with ``sensor_noise`` on all
-    but the previous action.
+    but the previous action. ``observe_heading_to_go=True`` appends one noise-free
+    entry, the reference's heading still to turn (target - psi_ref, rad).
 
     ## Rewards
     ``sum(info["reward_terms"].values())`` exactly: the terms of
@@ -158,6 +159,7 @@ class MorphingGullWingEnv(gym.Env):
         reward_weights: dict | None = None,
         reward_shape: str = "quadratic",
         observation: str = "box",
+        observe_heading_to_go: bool = False,
         step_diagnostics: bool = False,
         max_morph_velocity_ratio: float | None = None,
         altitude_band_m: float = 100.0,
@@ -209,9 +211,9 @@ class MorphingGullWingEnv(gym.Env):
             self._P = np.linalg.pinv(self._B)  # commands back to actions (rate mode's clip)
             self._rate_step = self.action_rate * self.dt
         self.action_space = spaces.Box(-1.0, 1.0, (na,), np.float32)
-        n_obs = K.N_FLIGHT + 2 * n + 1 + na
+        n_obs = K.N_FLIGHT + 2 * n + 1 + na + int(self.observe_heading_to_go)
         self._n_noisy = K.N_FLIGHT + 2 * n + 1
-        self._groups = observation_groups(n, na)
+        self._groups = observation_groups(n, na, self.observe_heading_to_go)
         self.observation_space = observation_space(self._groups, self.observation)
         self.metadata = dict(self.metadata, render_fps=int(round(self.control_hz)))
         self._sim_key = None

@@ -24,6 +24,7 @@ from morphgym.envs.config import ENV_ATTRIBUTES, EnvConfig
         ({"airspeed_range": (95, 90)}, "airspeed_range=(95, 90): low > high"),
         ({"airspeed_range": "fast"}, "airspeed_range='fast': expected (low, high) in [30.0"),
         ({"step_diagnostics": 1}, "step_diagnostics=1: expected True or False"),
+        ({"observe_heading_to_go": "on"}, "observe_heading_to_go='on': expected True or False"),
         ({"success_no_stop_contact": "yes"}, "success_no_stop_contact='yes': expected True"),
         ({"wind_e": (0, 0, 60)}, "wind_e=(0, 0, 60): expected 3 finite numbers (NED, m/s)"),
         ({"reward_weights": {"speed": 1.0}}, "reward_weights['speed']: unknown term"),
