@@ -369,7 +369,8 @@ class EnvConfig:
 # env.config.dt): the names it has always had
 ENV_ATTRIBUTES = (
     "render_mode", "model", "actuation", "trim_gull_deg", "task", "integrator", "aero",
-    "observation", "observe_heading_to_go", "rtol", "control_hz", "dt", "substeps", "episode_s", "max_steps",
+    "observation", "observe_heading_to_go", "rtol", "control_hz", "dt", "substeps",
+    "episode_s", "max_steps",
     "heading_change", "turn_rate", "turn_accel", "turn_start", "airspeed_range",
     "altitude_range", "perturbation_scale", "actuator_omega", "actuator_omega_range",
     "mass_scale_range", "inertia_scale_range", "wind_e", "w20", "turbulence", "sensor_noise",

@@ -78,8 +78,12 @@ def test_physics_core_imports_no_gymnasium():
 
 @pytest.mark.parametrize(
     "kw",
-    [{}, {"observation": "dict", "actuation": "antisymmetric"}, {"task": "hold"},
-     {"observe_heading_to_go": True}],
+    [
+        {},
+        {"observation": "dict", "actuation": "antisymmetric"},
+        {"task": "hold"},
+        {"observe_heading_to_go": True},
+    ],
     ids=["default", "dict-antisymmetric", "hold", "heading-to-go"],
 )
 def test_gymnasium_and_sb3_check_env_without_warnings(kw):
