@@ -20,10 +20,23 @@ Two optional terms, each off by default (then ``train`` is SB3's own):
 - **anchor** (the TD3+BC form, for a warm start from a behaviour clone; agents/bc.py):
   ``|m(s) - m_ref(s)|^2`` to a frozen copy of the actor, summed over the channels.
 
+And one option outside the loss:
+
+- **actor_ema** (weight averaging: Nikishin, Izmailov, Athiwaratkun, Podoprikhin,
+  Garipov, Shvechikov, Vetrov and Wilson, "Improving stability in deep reinforcement
+  learning with weight averaging", UAI workshop 2018). An exponential moving average
+  of the actor's weights, ``w_avg <- (1 - tau) w_avg + tau w`` after every gradient step
+  (SB3's ``polyak_update``), is the policy that acts deterministically (``predict(...,
+  deterministic=True)``: evaluations) and the actor that ``save`` writes; exploration
+  still samples from the live actor. Why: SAC's deterministic policy on
+  MorphingGullWing-v1 moves a lot between updates (its checkpoints 100k steps apart
+  score 0-60 % on the same 20 validation episodes; docs/rl.md).
+
 The SAC term is normalized by the batch's mean |Q|, ``(ent_coef * log_pi - Q) / mean|Q|``
 (times ``anchor_weight`` when anchored), so that the weights above do not depend on the
 reward's scale. A saved model is an ordinary SAC zip: ``SAC.load`` reads it and acts the
-same (the reference actor is not saved).
+same (the reference actor is not saved; with actor_ema the averaged actor is saved as
+the actor, and a run resumed from it continues from the average).
 """
 
 from __future__ import annotations
@@ -33,6 +46,14 @@ import numpy as np
 SMOOTHNESS_KEYS = ("temporal", "spatial", "sigma")
 
 RegularizedSAC = None  # the class, built by regularized_sac() on first use
+
+
+def check_actor_ema(tau) -> float:
+    """``actor_ema``'s tau, a number in (0, 1]; ValueError naming it otherwise."""
+    ok = isinstance(tau, int | float) and not isinstance(tau, bool) and 0.0 < tau <= 1.0
+    if not ok:
+        raise ValueError(f"actor_ema={tau!r}: must be a number in (0, 1] (the average's tau)")
+    return float(tau)
 
 
 def check_smoothness(smoothness) -> dict:
@@ -67,6 +88,7 @@ def regularized_sac():
 
     import torch
     from stable_baselines3 import SAC
+    from stable_baselines3.common.utils import polyak_update
 
     from agents.bc import sac_critic_step
 
@@ -76,6 +98,49 @@ def regularized_sac():
         anchor_weight = 0.0
         anchor_actor = None
         smoothness = None  # check_smoothness's dict, or None
+        actor_avg = None  # the averaged actor (actor_ema), or None
+        actor_ema = 0.0
+
+        def set_actor_ema(self, tau) -> None:
+            """Average the actor's weights from now on, at ``tau`` per gradient step."""
+            self.actor_ema = check_actor_ema(tau)
+            self.actor_avg = copy.deepcopy(self.actor)
+            for p in self.actor_avg.parameters():
+                p.requires_grad_(False)
+
+        def _average(self, gradient_steps: int) -> None:
+            # gradient_steps updates of (1 - tau) w_avg + tau w, with w the weights after
+            # the last of them: one update at 1 - (1 - tau)^gradient_steps
+            tau = 1.0 - (1.0 - self.actor_ema) ** gradient_steps
+            with torch.no_grad():
+                polyak_update(self.actor.parameters(), self.actor_avg.parameters(), tau)
+
+        def _swapped(self):
+            """A context in which the policy's actor is the averaged one."""
+            import contextlib
+
+            @contextlib.contextmanager
+            def swap():
+                live = self.policy.actor
+                self.policy.actor = self.actor_avg
+                try:
+                    yield
+                finally:
+                    self.policy.actor = live
+
+            return swap()
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=False):
+            if deterministic and self.actor_avg is not None:
+                with self._swapped():
+                    return super().predict(observation, state, episode_start, deterministic)
+            return super().predict(observation, state, episode_start, deterministic)
+
+        def save(self, path, exclude=None, include=None) -> None:
+            if self.actor_avg is None:
+                return super().save(path, exclude, include)
+            with self._swapped():  # the policy's state dict holds the averaged actor
+                return super().save(path, exclude, include)
 
         def set_smoothness(self, smoothness) -> None:
             s = check_smoothness(smoothness)
@@ -89,7 +154,7 @@ def regularized_sac():
                 p.requires_grad_(False)
 
         def _excluded_save_params(self):
-            return [*super()._excluded_save_params(), "anchor_actor"]
+            return [*super()._excluded_save_params(), "anchor_actor", "actor_avg"]
 
         def _anchored(self) -> bool:
             return bool(self.anchor_weight) and self.anchor_actor is not None
@@ -98,6 +163,11 @@ def regularized_sac():
             return torch.tanh(self.actor.get_action_dist_params(obs)[0])
 
         def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+            self._train(gradient_steps, batch_size)
+            if self.actor_avg is not None:
+                self._average(gradient_steps)
+
+        def _train(self, gradient_steps: int, batch_size: int) -> None:
             if not self._anchored() and self.smoothness is None:
                 return super().train(gradient_steps, batch_size)
             self.policy.set_training_mode(True)
@@ -171,4 +241,4 @@ def regularized_sac():
     return RegularizedSAC
 
 
-__all__ = ["SMOOTHNESS_KEYS", "check_smoothness", "regularized_sac"]
+__all__ = ["SMOOTHNESS_KEYS", "check_actor_ema", "check_smoothness", "regularized_sac"]

@@ -173,11 +173,19 @@ def train_sb3(args) -> str:
 
         # a bad value: a ValueError before the run directory; the completed dict is recorded
         smoothness = check_smoothness(smoothness)
+    # nor SAC's averaged actor (agents/sac.py)
+    actor_ema = hp.pop("actor_ema", None)
+    if actor_ema is not None:
+        if args.algo != "sac":
+            raise ValueError(f"actor_ema={actor_ema!r}: a SAC hyperparameter (--algo sac)")
+        from agents.sac import check_actor_ema
+
+        actor_ema = check_actor_ema(actor_ema)
     run = run_dir_for(args, env_kwargs)
     os.makedirs(run, exist_ok=True)
     cls = {"ppo": PPO, "sac": SAC}[args.algo]
     anchored = args.algo == "sac" and args.bc and args.bc_anchor > 0 and not args.resume
-    if anchored or smoothness is not None:
+    if anchored or smoothness is not None or actor_ema is not None:
         from agents.sac import regularized_sac
 
         # SAC with its actor anchored to the clone and/or smoothed (agents/sac.py)
@@ -225,6 +233,8 @@ def train_sb3(args) -> str:
 
     if smoothness is not None:
         model.set_smoothness(smoothness)  # on a resumed run too, from its args.yml
+    if actor_ema is not None:
+        model.set_actor_ema(actor_ema)  # a resumed run averages on from the saved actor
     bc = None
     if args.bc and not resumed:
         import numpy as np
@@ -264,7 +274,11 @@ def train_sb3(args) -> str:
         "algo": args.algo,
         "env_id": args.env,
         "env_kwargs": env_kwargs,
-        "hyperparams": hp if smoothness is None else {**hp, "smoothness": smoothness},
+        "hyperparams": {
+            **hp,
+            **({} if smoothness is None else {"smoothness": smoothness}),
+            **({} if actor_ema is None else {"actor_ema": actor_ema}),
+        },
         "normalize": norm,
         "n_envs": args.n_envs,
         "action_scale": scale,

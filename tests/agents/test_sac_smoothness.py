@@ -146,3 +146,46 @@ def test_gradient_probe_names_a_bad_model():
     with pytest.raises(SystemExit) as e:
         mod.main([str(ppo)])
     assert "a PPO model; needs SAC" in str(e.value)
+
+
+@pytest.mark.parametrize("tau", [0.0, 1.5, -0.1, True, "0.01", float("nan")])
+def test_bad_actor_ema_names_itself(tau):
+    from agents.sac import check_actor_ema
+
+    with pytest.raises(ValueError, match=r"actor_ema=.*: must be a number in \(0, 1\]"):
+        check_actor_ema(tau)
+
+
+def test_actor_ema_is_the_average_that_acts_and_saves(tmp_path):
+    """actor_ema: after a train() call of g gradient steps the averaged weights are
+    (1 - tau)^g of the old average plus the rest of the live weights; the averaged
+    actor gives the deterministic actions and is the actor of the saved zip, which
+    SB3's SAC loads; the live actor, which trains and explores, is left as it was."""
+    from stable_baselines3 import SAC
+
+    m = _model(seed=5)
+    tau, g = 0.2, 4
+    m.set_actor_ema(tau)
+    m.train(gradient_steps=20, batch_size=64)  # average and live actor now differ
+    old = [p.detach().clone() for p in m.actor_avg.parameters()]
+    m.train(gradient_steps=g, batch_size=64)
+    k = (1.0 - tau) ** g
+    for p_avg, p_old, w in zip(m.actor_avg.parameters(), old, m.actor.parameters(), strict=True):
+        torch.testing.assert_close(p_avg, k * p_old + (1.0 - k) * w, rtol=1e-6, atol=1e-7)
+    obs = np.random.default_rng(1).normal(size=(16, 3)).astype(np.float32)
+    with torch.no_grad():
+        t = torch.as_tensor(obs)
+        avg = np.tanh(m.actor_avg.get_action_dist_params(t)[0].numpy())
+        live = np.tanh(m.actor.get_action_dist_params(t)[0].numpy())
+    assert np.abs(avg - live).max() > 1e-4
+    act = m.predict(obs, deterministic=True)[0]
+    np.testing.assert_allclose(act, 2.0 * avg, rtol=1e-5, atol=1e-6)  # Pendulum's +-2
+    assert m.policy.actor is m.actor  # the swap undone
+    live_before = [p.detach().clone() for p in m.actor.parameters()]
+    path = tmp_path / "ema.zip"
+    m.save(path)
+    assert m.policy.actor is m.actor
+    for a, b in zip(m.actor.parameters(), live_before, strict=True):
+        assert torch.equal(a, b)
+    back = SAC.load(path, device="cpu")
+    np.testing.assert_array_equal(back.predict(obs, deterministic=True)[0], act)

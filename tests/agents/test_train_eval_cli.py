@@ -135,17 +135,21 @@ def test_bc_on_rate_actions_is_a_one_line_error(runner, tmp_path):
 
 def test_sac_smoke(runner, tmp_path):
     """With rl-zoo's linear learning-rate schedule: config.yml keeps the string, and
-    the saved model's schedule falls from 1e-3 to 0 over the run."""
+    the saved model's schedule falls from 1e-3 to 0 over the run. With an averaged
+    actor (agents/sac.py), recorded in config.yml; its zip is a SAC zip."""
     p = _train(runner, tmp_path, "sac", 200,
-               ["--hyperparams", "learning_starts=50", "learning_rate=lin_1e-3"])  # fmt: skip
+               ["--hyperparams", "learning_starts=50", "learning_rate=lin_1e-3",
+                "actor_ema=0.05"])  # fmt: skip
     assert p.returncode == 0, p.stderr[-3000:]
     assert (tmp_path / "sac" / "model.zip").exists()
     assert (tmp_path / "sac" / "vecnormalize.pkl").exists()
     cfg = yaml.safe_load((tmp_path / "sac" / "config.yml").read_text())
     assert cfg["hyperparams"]["learning_rate"] == "lin_1e-3"
+    assert cfg["hyperparams"]["actor_ema"] == 0.05
     from stable_baselines3 import SAC
 
     back = SAC.load(tmp_path / "sac" / "model.zip", device="cpu")
+    assert back.actor_ema == 0.05
     assert [back.lr_schedule(x) for x in (1.0, 0.25, 0.0)] == pytest.approx([1e-3, 2.5e-4, 0])
 
 
