@@ -84,6 +84,7 @@ def regularized_sac():
     global RegularizedSAC
     if RegularizedSAC is not None:
         return RegularizedSAC
+    import contextlib
     import copy
 
     import torch
@@ -115,20 +116,15 @@ def regularized_sac():
             with torch.no_grad():
                 polyak_update(self.actor.parameters(), self.actor_avg.parameters(), tau)
 
+        @contextlib.contextmanager
         def _swapped(self):
             """A context in which the policy's actor is the averaged one."""
-            import contextlib
-
-            @contextlib.contextmanager
-            def swap():
-                live = self.policy.actor
-                self.policy.actor = self.actor_avg
-                try:
-                    yield
-                finally:
-                    self.policy.actor = live
-
-            return swap()
+            live = self.policy.actor
+            self.policy.actor = self.actor_avg
+            try:
+                yield
+            finally:
+                self.policy.actor = live
 
         def predict(self, observation, state=None, episode_start=None, deterministic=False):
             if deterministic and self.actor_avg is not None:
@@ -241,4 +237,8 @@ def regularized_sac():
     return RegularizedSAC
 
 
-__all__ = ["SMOOTHNESS_KEYS", "check_actor_ema", "check_smoothness", "regularized_sac"]
+# the class's options outside SB3's arguments: name -> its check (set_<name> sets it)
+SAC_OPTION_CHECKS = {"smoothness": check_smoothness, "actor_ema": check_actor_ema}
+
+__all__ = ["SAC_OPTION_CHECKS", "SMOOTHNESS_KEYS", "check_actor_ema", "check_smoothness",
+           "regularized_sac"]  # fmt: skip

@@ -164,28 +164,24 @@ def train_sb3(args) -> str:
             f"absolute commands; the env kwargs have action_mode="
             f"{env_kwargs['action_mode']!r}): pass --env-kwargs action_mode=absolute"
         )
-    # not an SB3 argument: SAC's smoothness terms (agents/sac.py), set after construction
-    smoothness = hp.pop("smoothness", None)
-    if smoothness is not None:
-        if args.algo != "sac":
-            raise ValueError(f"smoothness={smoothness!r}: a SAC hyperparameter (--algo sac)")
-        from agents.sac import check_smoothness
+    # not SB3 arguments: the options of agents/sac.py's SAC (smoothness terms, averaged
+    # actor), each checked here (a bad value: a ValueError before the run directory; the
+    # checked value is recorded) and set on the model after construction
+    from agents.sac import SAC_OPTION_CHECKS
 
-        # a bad value: a ValueError before the run directory; the completed dict is recorded
-        smoothness = check_smoothness(smoothness)
-    # nor SAC's averaged actor (agents/sac.py)
-    actor_ema = hp.pop("actor_ema", None)
-    if actor_ema is not None:
+    sac_options = {}
+    for key, check in SAC_OPTION_CHECKS.items():
+        value = hp.pop(key, None)
+        if value is None:
+            continue
         if args.algo != "sac":
-            raise ValueError(f"actor_ema={actor_ema!r}: a SAC hyperparameter (--algo sac)")
-        from agents.sac import check_actor_ema
-
-        actor_ema = check_actor_ema(actor_ema)
+            raise ValueError(f"{key}={value!r}: a SAC hyperparameter (--algo sac)")
+        sac_options[key] = check(value)
     run = run_dir_for(args, env_kwargs)
     os.makedirs(run, exist_ok=True)
     cls = {"ppo": PPO, "sac": SAC}[args.algo]
     anchored = args.algo == "sac" and args.bc and args.bc_anchor > 0 and not args.resume
-    if anchored or smoothness is not None or actor_ema is not None:
+    if anchored or sac_options:
         from agents.sac import regularized_sac
 
         # SAC with its actor anchored to the clone and/or smoothed (agents/sac.py)
@@ -231,10 +227,9 @@ def train_sb3(args) -> str:
                for k, v in hp.items()},
         )  # fmt: skip
 
-    if smoothness is not None:
-        model.set_smoothness(smoothness)  # on a resumed run too, from its args.yml
-    if actor_ema is not None:
-        model.set_actor_ema(actor_ema)  # a resumed run averages on from the saved actor
+    # on a resumed run too, from its args.yml (an averaged actor resumes from the saved one)
+    for key, value in sac_options.items():
+        getattr(model, f"set_{key}")(value)
     bc = None
     if args.bc and not resumed:
         import numpy as np
@@ -274,11 +269,7 @@ def train_sb3(args) -> str:
         "algo": args.algo,
         "env_id": args.env,
         "env_kwargs": env_kwargs,
-        "hyperparams": {
-            **hp,
-            **({} if smoothness is None else {"smoothness": smoothness}),
-            **({} if actor_ema is None else {"actor_ema": actor_ema}),
-        },
+        "hyperparams": {**hp, **sac_options},
         "normalize": norm,
         "n_envs": args.n_envs,
         "action_scale": scale,

@@ -46,6 +46,9 @@ S_TOGO = 1.0  # rad, the heading to go (observe_heading_to_go)
 OBS_CLIP = 10.0
 N_FLIGHT = 15  # observation entries before the morph block
 
+# tasks.wrap (an angle to [-pi, pi)) compiled: one definition for Python and the kernels
+wrap = njit(cache=True, inline="always")(_tasks.wrap)
+
 # aux entries
 AUX = ("airspeed", "alpha", "beta", "roll", "pitch", "heading", "heading_error",
        "altitude_error", "climb_rate", "morph_velocity_ratio", "p_sq_mean",
@@ -153,8 +156,7 @@ def observe_into(y, n, par, psi_ref, r_ref, task, prev_a, obs, aux):
     pitch = -math.asin(min(1.0, max(-1.0, c20)))
     yaw = math.atan2(c10, c00)
     climb = -(c20 * u + c21 * v + c22 * ww)
-    e = psi_ref - yaw
-    e = (e + math.pi) % (2.0 * math.pi) - math.pi
+    e = wrap(psi_ref - yaw)
     dh = -y[2] - h_ref
     obs[0] = (V - V_ref) / S_AIRSPEED
     obs[1] = alpha / S_ANGLE
@@ -188,8 +190,7 @@ def observe_into(y, n, par, psi_ref, r_ref, task, prev_a, obs, aux):
     for i in range(m):
         obs[k0 + i] = prev_a[i]
     if obs.shape[0] > k0 + m:
-        togo = par[P_TARGET] - psi_ref
-        obs[k0 + m] = ((togo + math.pi) % (2.0 * math.pi) - math.pi) / S_TOGO
+        obs[k0 + m] = wrap(par[P_TARGET] - psi_ref) / S_TOGO
     for i in range(obs.shape[0]):
         if obs[i] > OBS_CLIP:
             obs[i] = OBS_CLIP
@@ -289,8 +290,7 @@ def post_step_into(y, n, par, task, prev_a, obs, aux, terms):
     terms[7] = -w[7] if code != OK else 0.0
     terms[8] = -w[8] * _sat(y[10], R_ROLLRATE, sh) if w[8] != 0.0 else 0.0  # p, roll rate
     terms[9] = -w[9] * _sat(y[11], R_PITCHRATE, sh) if w[9] != 0.0 else 0.0  # q, pitch rate
-    et = par[P_TARGET] - yaw
-    et = (et + math.pi) % (2.0 * math.pi) - math.pi
+    et = wrap(par[P_TARGET] - yaw)
     aux[11] = et
     aux[12] = 1.0 if (abs(et) <= par[P_HTOL] and abs(dh) <= par[P_ATOL]) else 0.0
     return code

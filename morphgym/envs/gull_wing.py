@@ -41,7 +41,7 @@ from morphgym.envs.episode import (
     step_parameters,
     termination_of,
 )
-from morphgym.envs.spaces import observation_groups, observation_space
+from morphgym.envs.spaces import observation_groups, observation_size, observation_space
 from morphgym.envs.tasks import REWARD_TERMS, HeadingProfile
 from morphgym.envs.turbulence import DrydenTurbulence, low_altitude_params
 from morphgym.envs.vehicle import (
@@ -211,9 +211,9 @@ class MorphingGullWingEnv(gym.Env):
             self._P = np.linalg.pinv(self._B)  # commands back to actions (rate mode's clip)
             self._rate_step = self.action_rate * self.dt
         self.action_space = spaces.Box(-1.0, 1.0, (na,), np.float32)
-        n_obs = K.N_FLIGHT + 2 * n + 1 + na + int(self.observe_heading_to_go)
-        self._n_noisy = K.N_FLIGHT + 2 * n + 1
         self._groups = observation_groups(n, na, self.observe_heading_to_go)
+        self._n_noisy = self._groups["prev_action"].start  # noise on all entries before it
+        n_obs = observation_size(self._groups)
         self.observation_space = observation_space(self._groups, self.observation)
         self.metadata = dict(self.metadata, render_fps=int(round(self.control_hz)))
         self._sim_key = None

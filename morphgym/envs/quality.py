@@ -40,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from morphgym.envs.tasks import wrap
+
 STOP_TOL_RAD = 1e-9  # on the stop: the plastic impact clamps q exactly to the limit
 
 
@@ -175,7 +177,7 @@ def episode_quality(rec: dict, dt: float, gulls: tuple[int, int], crit: SuccessC
     c_hi = rec.get("cmd_upper", upper)[[iL, iR]]
     G = QC[1:, [iL, iR]]
     saturated = ((G <= c_lo + 1e-9) | (G >= c_hi - 1e-9)).any(axis=1)
-    e = (target - heading_of(Y) + math.pi) % (2.0 * math.pi) - math.pi
+    e = wrap(target - heading_of(Y))
     dh = -Y[:, 2] - rec["altitude_ref"]
     if change != 0.0:
         s = math.copysign(1.0, change)

@@ -29,9 +29,14 @@ def observation_groups(n_morph: int, n_actions: int, heading_to_go: bool = False
     return groups
 
 
+def observation_size(groups: dict) -> int:
+    """The length of the observation vector of :func:`observation_groups`."""
+    return max(s.stop for s in groups.values())
+
+
 def observation_space(groups: dict, kind: str):
     """The ``Box`` of the whole vector (``kind="box"``) or a ``Dict`` of its groups."""
-    n_obs = max(s.stop for s in groups.values())
+    n_obs = observation_size(groups)
     if kind == "dict":
         return spaces.Dict(
             {
