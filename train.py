@@ -105,6 +105,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity")
     p.add_argument(
+        "--flight-metrics",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="log every episode's flight figures (heading and bank RMSE, adverse roll, ...) to "
+        "TensorBoard besides success, terminations and reward terms (slower: per-step "
+        "bookkeeping of every env)",
+    )
+    p.add_argument(
         "--bc",
         default=None,
         choices=("pid", "shaped"),

@@ -200,27 +200,52 @@ def _callbacks():
     from stable_baselines3.common.callbacks import BaseCallback
 
     class MorphingLogCallback(BaseCallback):
-        """Logs, per finished episode, the sum of each reward term, success, the
-        adverse roll (deg) and the termination reason, averaged over the last
-        ``window`` episodes (TensorBoard ``morph/*``)."""
+        """Logs, per finished episode, averaged over the last ``window`` episodes
+        (TensorBoard ``morph/*``): success, the termination reasons and the sum of each
+        reward term; with ``flight_metrics=True`` also every figure of
+        :meth:`~agents.metrics.EpisodeTracker.summary` (heading and bank RMSE, adverse
+        roll, peak roll, ...), whose per-step bookkeeping of every env is slow (in a
+        profiled 150k-step run with 64 envs 5.2 s, against 9.8 s for the batched env's
+        compiled step; train.py ``--flight-metrics``)."""
 
-        def __init__(self, window: int = 20, verbose: int = 0):
+        def __init__(self, window: int = 20, verbose: int = 0, flight_metrics: bool = False):
             super().__init__(verbose)
             self.window = window
+            self.flight_metrics = flight_metrics
             self.trackers: list[EpisodeTracker] = []
+            self.sums: list[dict] = []  # without flight_metrics: each env's term sums
             self.done: list[dict] = []
 
         def _on_training_start(self) -> None:
-            self.trackers = [EpisodeTracker() for _ in range(self.training_env.num_envs)]
+            n = self.training_env.num_envs
+            self.trackers = [EpisodeTracker() for _ in range(n)] if self.flight_metrics else []
+            self.sums = [{} for _ in range(n)]
+
+        def _light_step(self, infos, dones) -> None:
+            for i, info in enumerate(infos):
+                acc = self.sums[i]
+                for k, v in info.get("reward_terms", {}).items():
+                    acc[k] = acc.get(k, 0.0) + float(v)
+                if dones[i]:
+                    term = info.get("termination")
+                    self.done.append({
+                        "success": bool(info.get("is_success", False)),
+                        "termination_counts": {term: 1} if term else {},
+                        "reward_terms": acc,
+                    })  # fmt: skip
+                    self.sums[i] = {}
 
         def _on_step(self) -> bool:
             infos: Sequence[dict] = self.locals["infos"]
             dones = self.locals["dones"]
-            for i, info in enumerate(infos):
-                self.trackers[i].add(info)
-                if dones[i]:
-                    self.done.append(self.trackers[i].summary())
-                    self.trackers[i] = EpisodeTracker()
+            if not self.flight_metrics:
+                self._light_step(infos, dones)
+            else:
+                for i, info in enumerate(infos):
+                    self.trackers[i].add(info)
+                    if dones[i]:
+                        self.done.append(self.trackers[i].summary())
+                        self.trackers[i] = EpisodeTracker()
             if self.done and any(dones):
                 last = self.done[-self.window :]
                 for key in last[0]:
@@ -234,6 +259,9 @@ def _callbacks():
                         terms[t] = terms.get(t, 0) + 1
                 for t, c in terms.items():
                     self.logger.record(f"morph/termination_{t}", c / len(last))
+                for k in last[-1].get("reward_terms", {}):
+                    v = [d["reward_terms"].get(k, 0.0) for d in last if "reward_terms" in d]
+                    self.logger.record(f"morph/reward_{k}", float(np.mean(v)))
             return True
 
     return MorphingLogCallback

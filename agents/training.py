@@ -299,7 +299,7 @@ def train_sb3(args) -> str:
             return True
 
     cbs = [
-        MorphingLogCallback(),
+        MorphingLogCallback(flight_metrics=getattr(args, "flight_metrics", False)),
         CheckpointCallback(
             save_freq,
             os.path.join(run, "checkpoints"),

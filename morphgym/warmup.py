@@ -344,6 +344,7 @@ def _stages():
         import numpy as np
 
         from morphgym.envs import _kernels as K
+        from morphgym.envs.actions import THROTTLE_SCALE, rate_to_absolute
 
         for p in _both_layouts():
             n, y, par, task = p["n"], p["y"], p["par"], p["task"]
@@ -354,6 +355,12 @@ def _stages():
                 K.fused_step_packed(a_in, p["a"], p["cmd"], 0.02 * (k - 1), k,
                                     tuple(p["arrays"]), tuple(p["cmap"]), tuple(task),
                                     tuple(settings), p["packed"])  # fmt: skip
+            # action_mode="rate": the rates integrated to absolute actions (rows), with
+            # the pseudo-inverse as the env makes it
+            one = np.zeros((1, p["na"]))
+            rate_to_absolute(one, one + 0.1, np.full(p["na"], 0.05), p["q_trim"][None, :],
+                             p["B"], np.linalg.pinv(p["B"]), p["q_lo"], p["q_hi"],
+                             np.array([p["thr_trim"]]), THROTTLE_SCALE)  # fmt: skip
 
     def stepwise():
         # the env's step as separate calls (commands, physics, observation and reward),

@@ -10,6 +10,7 @@ An action ``a`` sets the commands about the episode's trim: ``q_cmd = q_trim + B
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 MORPH = ("gull_left", "gull_right", "ruddervon_left", "ruddervon_right")
 ACTION_NAMES = {
@@ -60,6 +61,7 @@ def raise_non_finite(a, names):
     raise ValueError(f"action: non-finite value in {', '.join(bad)}; must be finite")
 
 
+@njit(cache=True)
 def rate_to_absolute(prev, rate, step, q_trim, B, P, lo, hi, thr_trim, thr_scale):
     """``action_mode="rate"``: the absolute actions (rows) that the rate actions ``rate``
     (rows, clipped to [-1, 1]) give from the previous absolute actions ``prev`` (rows):
@@ -69,30 +71,36 @@ def rate_to_absolute(prev, rate, step, q_trim, B, P, lo, hi, thr_trim, thr_scale
     mapped back through ``P``, the pseudo-inverse of B, on the rows that clipped), so
     that the integrated command never winds up past a stop.
 
-    Elementwise arithmetic only, column by column, so that a row gives the same bits
-    alone (the single env) as in a batch (the batched env). q_trim (rows, n) and
-    thr_trim (rows,) are per row."""
-    r = np.clip(rate, -1.0, 1.0)
-    u = np.clip(prev + step * r, -1.0, 1.0)
+    Compiled (one call per step of the single env and of the batched env), and row by
+    row, so that a row gives the same bits alone (the single env) as in a batch. q_trim
+    (rows, n) and thr_trim (rows,) are per row; arrays of float64."""
+    rows, m1 = rate.shape  # m1: the morph channels and the throttle
     n, m = B.shape  # morph variables, morph channels
-    c = np.empty((u.shape[0], n))
-    for i in range(n):
-        ci = q_trim[:, i].copy()
-        for j in range(m):
-            if B[i, j] != 0.0:
-                ci += B[i, j] * u[:, j]
-        c[:, i] = ci
-    cc = np.clip(c, lo, hi)
-    clipped = (cc != c).any(axis=1)
-    if clipped.any():
-        for j in range(m):
-            uj = np.zeros(u.shape[0])
-            for i in range(n):
-                if P[j, i] != 0.0:
-                    uj += P[j, i] * (cc[:, i] - q_trim[:, i])
-            u[:, j] = np.where(clipped, np.clip(uj, -1.0, 1.0), u[:, j])
-    # throttle = thr_trim + thr_scale u[-1] within [0, 1]
-    u[:, m] = np.clip(u[:, m], -thr_trim / thr_scale, (1.0 - thr_trim) / thr_scale)
+    u = np.empty((rows, m1))
+    c = np.empty(n)
+    for k in range(rows):
+        for j in range(m1):
+            r = min(max(rate[k, j], -1.0), 1.0)
+            u[k, j] = min(max(prev[k, j] + step[j] * r, -1.0), 1.0)
+        clipped = False
+        for i in range(n):
+            ci = q_trim[k, i]
+            for j in range(m):
+                if B[i, j] != 0.0:
+                    ci += B[i, j] * u[k, j]
+            c[i] = ci
+            if min(max(ci, lo[i]), hi[i]) != ci:
+                clipped = True
+        if clipped:
+            for j in range(m):
+                uj = 0.0
+                for i in range(n):
+                    if P[j, i] != 0.0:
+                        uj += P[j, i] * (min(max(c[i], lo[i]), hi[i]) - q_trim[k, i])
+                u[k, j] = min(max(uj, -1.0), 1.0)
+        # throttle = thr_trim + thr_scale u[-1] within [0, 1]
+        t_lo, t_hi = -thr_trim[k] / thr_scale, (1.0 - thr_trim[k]) / thr_scale
+        u[k, m] = min(max(u[k, m], t_lo), t_hi)
     return u
 
 

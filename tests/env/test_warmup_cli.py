@@ -58,6 +58,7 @@ def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
         "import numpy as np, gymnasium as gym, morphgym\n"
         "from morphgym.envs import _kernels as K\n"
         "from morphgym.dynamics import fast as F\n"
+        "from morphgym.envs import actions as A\n"
         "v = gym.make_vec('MorphingGullWing-v0', num_envs=2,"
         " vectorization_mode='vector_entry_point')\n"
         "v.reset(seed=1)\n"
@@ -68,8 +69,16 @@ def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
         "e = gym.make('MorphingGullWing-v0', turbulence='moderate')\n"
         "e.reset(seed=1)\n"
         "for _ in range(3): e.step(np.full(5, 0.2, np.float32))\n"
+        "for kw in ({}, {'actuation': 'antisymmetric'}):\n"
+        "    e = gym.make('MorphingGullWing-v1', action_mode='rate', **kw)\n"
+        "    e.reset(seed=1)\n"
+        "    for _ in range(3): e.step(e.action_space.sample())\n"
+        "v = gym.make_vec('MorphingGullWing-v1', num_envs=2, action_mode='rate',"
+        " vectorization_mode='vector_entry_point')\n"
+        "v.reset(seed=1)\n"
+        "for _ in range(3): v.step(np.full((2, 5), 0.2, np.float32))\n"
         "fs = (K.fused_steps_batch, K.batch_books, K.vector_info_rows, F.rk4_run_moving,\n"
-        "      K.command_into, K.post_step_into)\n"
+        "      K.command_into, K.post_step_into, A.rate_to_absolute)\n"
         "print(sum(f.stats.cache_hits.total() for f in fs),"
         " sum(f.stats.cache_misses.total() for f in fs))\n"
     )
@@ -77,7 +86,7 @@ def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
                        timeout=900)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
     hits, misses = map(int, r.stdout.split()[-2:])
-    assert misses == 0 and hits >= 6, (hits, misses, r.stderr[-2000:])
+    assert misses == 0 and hits >= 7, (hits, misses, r.stderr[-2000:])
 
 
 def test_force_keeps_the_cache_and_recompile_drops_it(tmp_path, monkeypatch):
