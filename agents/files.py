@@ -37,7 +37,7 @@ from pathlib import Path
 
 from morphgym._cache import looks_like, zip_problem
 
-ALGOS = ("ppo", "sac")
+ALGOS = ("ppo", "sac", "tqc")  # tqc: sb3-contrib's TQC (the train extra)
 # what describe_env records (train.py's config.yml, a shipped NAME.json)
 SPEC_KEYS = ("env_id", "env_version", "morphgym_version", "observation", "action")
 # env kwargs that change how an episode is recorded, not the task: never listed
@@ -124,6 +124,8 @@ def _mapping(path, obj, what, required, fmt) -> dict:
 def _algo_of(data: dict) -> str | None:
     pc = data.get("policy_class")
     mod = pc.get("__module__", "") if isinstance(pc, dict) else ""
+    if ".tqc." in mod or "top_quantiles_to_drop_per_net" in data:
+        return "tqc"
     if ".sac." in mod or {"buffer_size", "tau", "target_entropy"} <= data.keys():
         return "sac"
     if {"n_epochs", "clip_range", "gae_lambda"} <= data.keys():
@@ -151,7 +153,7 @@ def _space(entry):
 
 def read_policy_zip(path) -> dict:
     """What an SB3 model zip holds, checked without loading its networks: a dict with
-    "algo" ("ppo", "sac" or None for another algorithm), "observation_space",
+    "algo" ("ppo", "sac", "tqc" or None for another algorithm), "observation_space",
     "action_space" (gymnasium spaces or None), "num_timesteps". A ValueError naming the
     file when it is missing, truncated, not a zip, damaged or not an SB3 model."""
     what = "an SB3 model .zip"
@@ -187,12 +189,36 @@ def read_policy_zip(path) -> dict:
     }
 
 
+def algo_class(algo: str):
+    """The SB3 algorithm class of ``algo`` (one of :data:`ALGOS`): PPO and SAC from
+    stable-baselines3, TQC from sb3-contrib (a clear error when it is not installed)."""
+    if algo == "ppo":
+        from stable_baselines3 import PPO
+
+        return PPO
+    if algo == "sac":
+        from stable_baselines3 import SAC
+
+        return SAC
+    if algo == "tqc":
+        try:
+            from sb3_contrib import TQC
+        except ImportError:
+            raise ValueError(
+                "algo='tqc': needs sb3-contrib (pip install 'morphgym[train]')"
+            ) from None
+        return TQC
+    raise ValueError(f"algo={algo!r}: unknown; allowed: {', '.join(ALGOS)}")
+
+
 def load_model(cls, path, **kwargs):
     """``cls.load(path, **kwargs)`` (an SB3 algorithm class) after
     :func:`read_policy_zip`, with SB3's own failures as a ValueError naming the file."""
     info = read_policy_zip(path)
-    # the SB3 algorithm the class is (agents.sac's SAC subclass loads SAC zips)
-    base = next((c for c in cls.__mro__ if c.__module__.startswith("stable_baselines3")), cls)
+    # the SB3 algorithm the class is (agents.sac's SAC subclass loads SAC zips; sb3-contrib's
+    # TQC is one of its own)
+    libs = ("stable_baselines3", "sb3_contrib")
+    base = next((c for c in cls.__mro__ if c.__module__.startswith(libs)), cls)
     want = base.__name__.lower()
     if info["algo"] is not None and not want.startswith(info["algo"]):
         raise ValueError(f"{path}: a {info['algo'].upper()} model where {cls.__name__} was asked")
@@ -420,14 +446,12 @@ def load_policy(model_path, vn_path, meta: dict, env=None, device: str = "cpu"):
     """(model, VecNormalize or None, allowed differences) of a saved policy whose
     sidecars are ``vn_path`` and ``meta`` (agents.policies.sidecars), every file
     checked first, and checked against ``env`` when given (:func:`check_policy_env`)."""
-    from stable_baselines3 import PPO, SAC
-
     info = read_policy_zip(model_path)
     algo, side = info["algo"], meta.get("_sidecar")
     if algo is None:
         raise ValueError(
             f"{model_path}: an SB3 model of another algorithm (policy {info['policy']}); "
-            "PPO and SAC models load here"
+            f"{', '.join(a.upper() for a in ALGOS)} models load here"
         )
     if side is not None and meta.get("algo") != algo:
         said = str(meta.get("algo")).upper()
@@ -436,7 +460,7 @@ def load_policy(model_path, vn_path, meta: dict, env=None, device: str = "cpu"):
     diffs = check_policy_env(model_path, meta, info, env) if env is not None else []
     space = env.observation_space if env is not None else info["observation_space"]
     vn = read_vecnormalize(vn_path, space) if vn_path is not None else None
-    model = load_model({"ppo": PPO, "sac": SAC}[algo], model_path, device=device)
+    model = load_model(algo_class(algo), model_path, device=device)
     return model, vn, diffs
 
 
@@ -552,7 +576,9 @@ def resume_point(run, algo: str | None = None, need_vn: bool = False, report=Non
 
 
 __all__ = [
+    "ALGOS",
     "SPEC_KEYS",
+    "algo_class",
     "check_policy_env",
     "config_meta",
     "describe_env",

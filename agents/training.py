@@ -18,8 +18,8 @@ import time
 import yaml
 
 from agents.config import load_hyperparams, parse_kv
+from agents.files import ALGOS, algo_class
 
-ALGOS = ("ppo", "sac")
 __all__ = ["ALGOS", "resolve", "run_dir_for", "train_sb3"]
 
 
@@ -141,7 +141,6 @@ def train_sb3(args) -> str:
         import numba
 
         numba.set_num_threads(min(env_threads, numba.config.NUMBA_NUM_THREADS))
-    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import (
         CallbackList,
         CheckpointCallback,
@@ -158,6 +157,9 @@ def train_sb3(args) -> str:
         if args.timesteps is None:
             args.timesteps = old.get("timesteps")
     hp, norm, env_kwargs = resolve(args)
+    cls = algo_class(args.algo)  # tqc without sb3-contrib: one line, before the run directory
+    if args.bc and args.algo == "tqc":
+        raise SystemExit(f"--bc {args.bc}: with --algo ppo or sac (not {args.algo})")
     if args.bc and not args.resume and env_kwargs.get("action_mode", "absolute") != "absolute":
         raise SystemExit(
             f"--bc {args.bc}: needs action_mode='absolute' (the controllers' actions are "
@@ -179,7 +181,6 @@ def train_sb3(args) -> str:
         sac_options[key] = check(value)
     run = run_dir_for(args, env_kwargs)
     os.makedirs(run, exist_ok=True)
-    cls = {"ppo": PPO, "sac": SAC}[args.algo]
     anchored = args.algo == "sac" and args.bc and args.bc_anchor > 0 and not args.resume
     if anchored or sac_options:
         from agents.sac import regularized_sac

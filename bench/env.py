@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -129,7 +130,16 @@ RL_RECIPE_KWARGS = {"actuation": "antisymmetric", "step_diagnostics": False,
 OUR_PEERS = {
     "ours_v1_default": ("MorphingGullWing-v1", {}),
     "ours_v1_rl_10hz": ("MorphingGullWing-v1", RL_RECIPE_KWARGS),
+    # the same at fewer RK4 substeps per 100 ms step (v1's default is 5 of 20 ms): what
+    # fewer substeps would buy, their error against a fine reference in substep_errors
+    "ours_v1_rl_10hz_2sub": ("MorphingGullWing-v1", {**RL_RECIPE_KWARGS, "substeps": 2}),
+    "ours_v1_rl_10hz_1sub": ("MorphingGullWing-v1", {**RL_RECIPE_KWARGS, "substeps": 1}),
 }
+# substep_errors: the RL recipe's env at these RK4 substeps per 100 ms step against
+# REF_SUBSTEPS (2.5 ms), flown by the shipped PPO policy
+ERROR_SUBSTEPS = (1, 2, 5)
+REF_SUBSTEPS = 40
+SHIPPED_PPO = Path(__file__).resolve().parent.parent / "agents/pretrained/ppo_antisymmetric_v1.zip"
 
 
 def _peer_steps(env, rng, steps: int) -> tuple[float, float, int, float]:
@@ -241,6 +251,8 @@ PEER_LABELS = {
     "ours_v0_default": "v0, default",
     "ours_v1_default": "v1, default",
     "ours_v1_rl_10hz": "v1, RL recipe",
+    "ours_v1_rl_10hz_2sub": "  2 substeps",
+    "ours_v1_rl_10hz_1sub": "  1 substep",
     "jsbgym": "jsbgym C172",
 }
 
@@ -267,6 +279,101 @@ def print_peers(peers: dict) -> None:
                      f"{r['min_round_ratio_to_jsbgym']:.2f}-"
                      f"{r['max_round_ratio_to_jsbgym']:.2f}x)")  # fmt: skip
         print(line)
+
+
+def _fly(env, seed, policy=None, actions=None):
+    """One episode of env reset with seed, flown by policy (closed loop) or by the
+    given actions (open loop, until they run out or the episode ends): (actions taken,
+    (steps, 5) roll, pitch, heading (deg), airspeed (m/s), altitude (m))."""
+    obs, info = env.reset(seed=seed)
+    if policy is not None:
+        policy.reset(obs, info)
+    taken, rows = [], []
+    done, k = False, 0
+    while not done and (actions is None or k < len(actions)):
+        a = policy(obs, info) if policy is not None else actions[k]
+        obs, _, te, tr, info = env.step(a)
+        taken.append(np.asarray(a, np.float64))
+        y = env.unwrapped._y
+        rows.append((math.degrees(info["roll"]), math.degrees(info["pitch"]),
+                     math.degrees(info["heading"]), info["airspeed"], -float(y[2])))  # fmt: skip
+        done, k = te or tr, k + 1
+    return taken, np.array(rows)
+
+
+def _differences(a, b) -> dict:
+    """Largest differences over the common length of two :func:`_fly` records (the
+    heading wrapped to +-180 deg)."""
+    n = min(len(a), len(b))
+    d = np.abs(a[:n] - b[:n])
+    d[:, 2] = np.abs((a[:n, 2] - b[:n, 2] + 180.0) % 360.0 - 180.0)
+    keys = ("roll_deg", "pitch_deg", "heading_deg", "airspeed_m_s", "altitude_m")
+    return {k: float(d[:, i].max()) for i, k in enumerate(keys)} | {"steps": int(n)}
+
+
+def substep_errors(seed: int, episodes: int) -> dict | None:
+    """The RL recipe's env (10 Hz, rate actions) at ERROR_SUBSTEPS RK4 substeps per step
+    against REF_SUBSTEPS (2.5 ms) on ``episodes`` test episodes (seeds 100000..):
+    ``closed_loop``, the shipped PPO policy (agents/pretrained/ppo_antisymmetric_v1,
+    trained at 5) flying each; ``open_loop``, the reference flight's actions replayed, so
+    that the differences are the integration's alone. For each substep count, the
+    largest differences over each episode (roll, pitch, heading in deg, airspeed in m/s,
+    altitude in m): their median and maximum over the episodes, with the episodes' end
+    reasons. None, with a note, without stable-baselines3 or the shipped policy."""
+    import sys
+
+    root = str(SHIPPED_PPO.parents[2])  # the repository: agents/ beside morphgym/
+    if root not in sys.path:
+        sys.path.insert(0, root)
+    try:
+        from agents.policies import SB3Policy
+    except ImportError as e:
+        print(f"substep errors skipped: {e} (the dev or train extra)")
+        return None
+    if not SHIPPED_PPO.exists():
+        print(f"substep errors skipped: {SHIPPED_PPO} is missing")
+        return None
+
+    def make(sub):
+        return gym.make("MorphingGullWing-v1", **{**RL_RECIPE_KWARGS, "substeps": sub})
+
+    ref_env = make(REF_SUBSTEPS)
+    policy = SB3Policy(str(SHIPPED_PPO), env=ref_env)
+    seeds = [100_000 + i for i in range(episodes)]
+    ref = [_fly(ref_env, s, policy) for s in seeds]
+    out = {"reference_substeps": REF_SUBSTEPS, "seeds": seeds, "policy": SHIPPED_PPO.name,
+           "reference_steps": [len(r[1]) for r in ref]}  # fmt: skip
+    for sub in ERROR_SUBSTEPS:
+        env = make(sub)
+        pol = SB3Policy(str(SHIPPED_PPO), env=env)
+        row = {}
+        for mode in ("closed_loop", "open_loop"):
+            per = []
+            for s, (acts, rec) in zip(seeds, ref, strict=True):
+                _, got = _fly(env, s, pol) if mode == "closed_loop" else _fly(env, s, None, acts)
+                per.append(_differences(rec, got) | {"steps_flown": len(got)})
+            keys = [k for k in per[0] if k not in ("steps", "steps_flown")]
+            row[mode] = {
+                "median": {k: float(np.median([p[k] for p in per])) for k in keys},
+                "max": {k: float(max(p[k] for p in per)) for k in keys},
+                "episodes": per,
+            }
+        out[f"substeps_{sub}"] = {"rk4_step_s": 0.1 / sub, **row}
+    return out
+
+
+def print_substep_errors(se: dict) -> None:
+    print(f"RK4 substeps per 100 ms step against {se['reference_substeps']} (2.5 ms), "
+          f"{len(se['seeds'])} test episodes of {se['policy']}: largest difference over an "
+          "episode, median [max] over the episodes")  # fmt: skip
+    for sub in ERROR_SUBSTEPS:
+        r = se[f"substeps_{sub}"]
+        for mode in ("closed_loop", "open_loop"):
+            m, x = r[mode]["median"], r[mode]["max"]
+            print(
+                f"  {sub} substep(s) of {1e3 * r['rk4_step_s']:.0f} ms, {mode:11s}: "
+                + ", ".join(f"{k} {m[k]:.3g} [{x[k]:.3g}]" for k in m)
+            )
 
 
 def interleaved(steps: int, seed: int, rounds: int) -> dict:
@@ -719,9 +826,12 @@ def main(argv=None):
     ap.add_argument("--memory", type=int, default=0, metavar="STEPS",
                     help="also sample this process's resident memory over STEPS random-action "
                     "steps of one env (the issue's figure: 1000000)")  # fmt: skip
+    ap.add_argument("--substep-episodes", type=int, default=3, metavar="N",
+                    help="test episodes of the RK4 substeps' error against 2.5 ms (the RL "
+                    "recipe's env flown by the shipped PPO policy; 0: skip)")  # fmt: skip
     ap.add_argument("--memory-child", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    for name in ("steps", "rounds", "memory", "cold", "memory_child"):
+    for name in ("steps", "rounds", "memory", "cold", "memory_child", "substep_episodes"):
         v = getattr(args, name)
         low = 1 if name in ("steps", "rounds") else 0
         if v < low:
@@ -811,6 +921,11 @@ def main(argv=None):
         f"a bare Pendulum-v1 step {po['pendulum_us_bare']:.1f} us in the same run "
         f"(ratio {po['env_python_in_pendulum_steps']:.2f})"
     )
+    if args.substep_episodes:
+        se = substep_errors(args.seed, args.substep_episodes)
+        if se is not None:
+            res["substep_errors"] = se
+            print_substep_errors(se)
     if args.memory:
         res["memory"] = m = run_memory(args.memory, args.seed)
         print(

@@ -346,6 +346,7 @@ def section_env(s: Source) -> list[str]:
     if verdict:
         out += ["", "At default settings " + "; ".join(verdict) + "."]
     out += peer_table(s)
+    out += substep_table(s.data)
     out += split_table(d)
     return out
 
@@ -356,6 +357,9 @@ PEER_ROWS = (
     ("ours_v1_default", "morphgym `MorphingGullWing-v1`, one env, default"),
     ("ours_v1_rl_10hz", "morphgym `MorphingGullWing-v1`, the RL recipe's settings "
      '(`control_hz=10`, `action_mode="rate"`, antisymmetric, 35 s episodes)'),
+    ("ours_v1_rl_10hz_2sub", "... at 2 RK4 substeps of 50 ms per step (`substeps=2`; v1: 5 "
+     "of 20 ms)"),
+    ("ours_v1_rl_10hz_1sub", "... at 1 RK4 step of 100 ms (`substeps=1`)"),
     ("jsbgym", "jsbgym, C172 heading task (`C172-HeadingControlTask-Shaping.STANDARD-NoFG-v0`)"),
 )  # fmt: skip
 # simulated seconds per second at the default control rate, against jsbgym's
@@ -442,6 +446,39 @@ def peer_table(s: Source) -> list[str]:
             f"target of {PEER_TARGET:g}x.",
         ]
     return out
+
+
+def substep_table(d: dict) -> list[str]:
+    """The RK4 substeps' error against a fine reference (bench/env.py's
+    ``substep_errors``), beside their speed in the peers table."""
+    se = d.get("substep_errors")
+    if not isinstance(se, dict):
+        return []
+    subs = sorted(int(k.split("_")[1]) for k in se if k.startswith("substeps_"))
+    seeds = ", ".join(map(str, se.get("seeds", [])))
+    out = [
+        "",
+        "### What fewer RK4 substeps cost in accuracy",
+        "",
+        f"The RL recipe's env (10 Hz, rate actions) at fewer RK4 substeps per 100 ms step, "
+        f"against {se.get('reference_substeps')} substeps (2.5 ms), on "
+        f"{len(se.get('seeds', []))} test episodes (seeds {seeds}) "
+        f"flown by the shipped `{se.get('policy')}` (trained at 5 substeps). Closed loop: "
+        "the policy flies each env; open loop: the reference flight's actions replayed, so "
+        "that the differences are the integration's alone. Each figure is the largest "
+        "difference over an episode, median (max) over the episodes.",
+        "",
+    ]
+    rows = [("substeps (RK4 step)", "loop", "roll deg", "pitch deg", "heading deg",
+             "airspeed m/s", "altitude m")]  # fmt: skip
+    for sub in subs:
+        r = se[f"substeps_{sub}"]
+        for mode in ("closed_loop", "open_loop"):
+            m, x = r[mode]["median"], r[mode]["max"]
+            rows.append((f"{sub} ({1e3 * r['rk4_step_s']:g} ms)", mode.replace("_", " "),
+                         *(f"{m[k]:.2g} ({x[k]:.2g})" for k in ("roll_deg", "pitch_deg",
+                           "heading_deg", "airspeed_m_s", "altitude_m"))))  # fmt: skip
+    return out + table(rows)
 
 
 def split_table(d: dict) -> list[str]:

@@ -355,12 +355,16 @@ def _stages():
                 K.fused_step_packed(a_in, p["a"], p["cmd"], 0.02 * (k - 1), k,
                                     tuple(p["arrays"]), tuple(p["cmap"]), tuple(task),
                                     tuple(settings), p["packed"])  # fmt: skip
-            # action_mode="rate": the rates integrated to absolute actions (rows), with
-            # the pseudo-inverse as the env makes it
+            # action_mode="rate": the rates integrated to absolute actions (the batched
+            # env's rows; the single env's inside its compiled step), with the
+            # pseudo-inverse as the env makes it
             one = np.zeros((1, p["na"]))
-            rate_to_absolute(one, one + 0.1, np.full(p["na"], 0.05), p["q_trim"][None, :],
-                             p["B"], np.linalg.pinv(p["B"]), p["q_lo"], p["q_hi"],
-                             np.array([p["thr_trim"]]), THROTTLE_SCALE)  # fmt: skip
+            step, P = np.full(p["na"], 0.05), np.linalg.pinv(p["B"])
+            rate_to_absolute(one, one + 0.1, step, p["q_trim"][None, :], p["B"], P, p["q_lo"],
+                             p["q_hi"], np.array([p["thr_trim"]]), THROTTLE_SCALE)  # fmt: skip
+            K.fused_rate_step_packed(a_in, np.empty(p["na"]), step, P, p["a"], p["cmd"], 0.04,
+                                     3, tuple(p["arrays"]), tuple(p["cmap"]), tuple(task),
+                                     tuple(settings), p["packed"])  # fmt: skip
 
     def stepwise():
         # the env's step as separate calls (commands, physics, observation and reward),

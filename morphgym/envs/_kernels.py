@@ -32,6 +32,7 @@ from morphgym.dynamics.status import (
     ROLL,
 )
 from morphgym.envs import tasks as _tasks
+from morphgym.envs.actions import rate_row_into
 
 # observation scales (divisors); see the env docstring's observation table
 S_AIRSPEED = 10.0  # m/s
@@ -394,6 +395,26 @@ def fused_step_packed(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings,
     model, src, scr = unpack_step_model(F, Ix, U8, T32, meta, S, task.wind_e)
     return fused_step(action, a_c, cmd, t_prev, k, StepArrays(*arrays), CommandMap(*cmap),
                       task, StepSettings(*settings), model, src, scr)  # fmt: skip
+
+
+@njit(cache=True)
+def fused_rate_step_packed(
+    rate, a_abs, step, P, a_c, cmd, t_prev, k, arrays, cmap, task, settings, packed
+):
+    """:func:`fused_step_packed` for ``action_mode="rate"``: the rate action ``rate``
+    integrated from arrays.prev_action into a_abs (n_actions,) by
+    :func:`~morphgym.envs.actions.rate_row_into` (``step``: the action units per control
+    step at a unit rate; P the pseudo-inverse of cmap.B), then the step on a_abs: the
+    bits of :func:`~morphgym.envs.actions.rate_to_absolute` then the step, in one call.
+    BAD_ACTION for a non-finite rate (nothing done)."""
+    for j in range(rate.shape[0]):
+        if not math.isfinite(rate[j]):
+            return BAD_ACTION, 0, 0, 0.0, t_prev, 0.0, 0.0
+    q_trim, B, lower, upper, thr_trim, thr_scale = cmap
+    c = np.empty(B.shape[0])
+    rate_row_into(arrays[1], rate, step, q_trim, B, P, lower, upper, thr_trim, thr_scale,
+                  a_abs, c)  # fmt: skip
+    return fused_step_packed(a_abs, a_c, cmd, t_prev, k, arrays, cmap, task, settings, packed)
 
 
 @njit(cache=True)

@@ -4,7 +4,8 @@ An action ``a`` sets the commands about the episode's trim: ``q_cmd = q_trim + B
 (rad, clipped to the hinge limits) and ``throttle = thr_trim + THROTTLE_SCALE a[-1]``
 (clipped to [0, 1]); :func:`command_matrix` builds ``B`` for an actuation layout. With
 ``action_mode="rate"`` each action is a command rate, integrated by
-:func:`rate_to_absolute` before the compiled step.
+:func:`rate_to_absolute` (the batched env's rows) or inside the single env's compiled
+step (:func:`rate_row_into`, the row form both use).
 """
 
 from __future__ import annotations
@@ -61,6 +62,39 @@ def raise_non_finite(a, names):
     raise ValueError(f"action: non-finite value in {', '.join(bad)}; must be finite")
 
 
+@njit(cache=True, inline="always")
+def rate_row_into(prev, rate, step, q_trim, B, P, lo, hi, thr_trim, thr_scale, u, c):
+    """One row of :func:`rate_to_absolute`: the absolute action u (n_actions,) that the
+    rate action ``rate`` gives from ``prev`` (both (n_actions,)), for this row's trim
+    commands q_trim (n,) and trim throttle thr_trim; c (n,) is scratch. The one place
+    of the rate integration: the batched env's rows and the single env's compiled step
+    both come here, so that a row gives the same bits alone as in a batch."""
+    m1 = rate.shape[0]  # the morph channels and the throttle
+    n, m = B.shape  # morph variables, morph channels
+    for j in range(m1):
+        r = min(max(rate[j], -1.0), 1.0)
+        u[j] = min(max(prev[j] + step[j] * r, -1.0), 1.0)
+    clipped = False
+    for i in range(n):
+        ci = q_trim[i]
+        for j in range(m):
+            if B[i, j] != 0.0:
+                ci += B[i, j] * u[j]
+        c[i] = ci
+        if min(max(ci, lo[i]), hi[i]) != ci:
+            clipped = True
+    if clipped:
+        for j in range(m):
+            uj = 0.0
+            for i in range(n):
+                if P[j, i] != 0.0:
+                    uj += P[j, i] * (min(max(c[i], lo[i]), hi[i]) - q_trim[i])
+            u[j] = min(max(uj, -1.0), 1.0)
+    # throttle = thr_trim + thr_scale u[-1] within [0, 1]
+    t_lo, t_hi = -thr_trim / thr_scale, (1.0 - thr_trim) / thr_scale
+    u[m] = min(max(u[m], t_lo), t_hi)
+
+
 @njit(cache=True)
 def rate_to_absolute(prev, rate, step, q_trim, B, P, lo, hi, thr_trim, thr_scale):
     """``action_mode="rate"``: the absolute actions (rows) that the rate actions ``rate``
@@ -71,37 +105,16 @@ def rate_to_absolute(prev, rate, step, q_trim, B, P, lo, hi, thr_trim, thr_scale
     mapped back through ``P``, the pseudo-inverse of B, on the rows that clipped), so
     that the integrated command never winds up past a stop.
 
-    Compiled (one call per step of the single env and of the batched env), and row by
-    row, so that a row gives the same bits alone (the single env) as in a batch. q_trim
+    Compiled, row by row (:func:`rate_row_into`): the batched env calls it once per
+    step for its rows, the single env's compiled step calls the row form itself. q_trim
     (rows, n) and thr_trim (rows,) are per row; arrays of float64."""
-    rows, m1 = rate.shape  # m1: the morph channels and the throttle
-    n, m = B.shape  # morph variables, morph channels
+    rows, m1 = rate.shape
     u = np.empty((rows, m1))
-    c = np.empty(n)
+    c = np.empty(B.shape[0])
     for k in range(rows):
-        for j in range(m1):
-            r = min(max(rate[k, j], -1.0), 1.0)
-            u[k, j] = min(max(prev[k, j] + step[j] * r, -1.0), 1.0)
-        clipped = False
-        for i in range(n):
-            ci = q_trim[k, i]
-            for j in range(m):
-                if B[i, j] != 0.0:
-                    ci += B[i, j] * u[k, j]
-            c[i] = ci
-            if min(max(ci, lo[i]), hi[i]) != ci:
-                clipped = True
-        if clipped:
-            for j in range(m):
-                uj = 0.0
-                for i in range(n):
-                    if P[j, i] != 0.0:
-                        uj += P[j, i] * (min(max(c[i], lo[i]), hi[i]) - q_trim[k, i])
-                u[k, j] = min(max(uj, -1.0), 1.0)
-        # throttle = thr_trim + thr_scale u[-1] within [0, 1]
-        t_lo, t_hi = -thr_trim[k] / thr_scale, (1.0 - thr_trim[k]) / thr_scale
-        u[k, m] = min(max(u[k, m], t_lo), t_hi)
+        rate_row_into(prev[k], rate[k], step, q_trim[k], B, P, lo, hi, thr_trim[k], thr_scale,
+                      u[k], c)  # fmt: skip
     return u
 
 
-__all__ = ["ACTION_NAMES", "THROTTLE_SCALE", "command_matrix", "rate_to_absolute"]
+__all__ = ["ACTION_NAMES", "THROTTLE_SCALE", "command_matrix", "rate_row_into", "rate_to_absolute"]

@@ -210,6 +210,7 @@ class MorphingGullWingEnv(gym.Env):
         if self.action_rate is not None:
             self._P = np.linalg.pinv(self._B)  # commands back to actions (rate mode's clip)
             self._rate_step = self.action_rate * self.dt
+            self._a_abs = np.empty(na)  # the compiled step's integrated action (scratch)
         self.action_space = spaces.Box(-1.0, 1.0, (na,), np.float32)
         self._groups = observation_groups(n, na, self.observe_heading_to_go)
         self._n_noisy = self._groups["prev_action"].start  # noise on all entries before it
@@ -421,10 +422,10 @@ class MorphingGullWingEnv(gym.Env):
     def step(self, action):
         if self._y is None:
             raise RuntimeError("step() before reset()")
+        if self._fuse:  # rate actions too: integrated inside the one compiled call
+            return self._step_fused(action)
         if self.action_mode == "rate":
             action = self._rate_action(action)
-        if self._fuse:
-            return self._step_fused(action)
         a, cmd, da_sq = self._command(action)
         n = self.n
         wind = self._wind  # held over the step (sampled at its start)
@@ -473,8 +474,10 @@ class MorphingGullWingEnv(gym.Env):
         return u[0]
 
     def _step_fused(self, action):
-        """:meth:`step` through one compiled call (:func:`_kernels.fused_step`): the
-        table-aero path in constant wind, with the arithmetic of the separate calls."""
+        """:meth:`step` through one compiled call (:func:`_kernels.fused_step`; with
+        ``action_mode="rate"`` :func:`_kernels.fused_rate_step_packed`, the rate
+        integrated inside it): the table-aero path in constant wind, with the arithmetic
+        of the separate calls."""
         a_in = action_array(action, self.action_names)
         k = self._k + 1
         if k >= self.record.capacity:
@@ -484,7 +487,13 @@ class MorphingGullWingEnv(gym.Env):
         buf = np.empty(na + self.n + 1)  # a fresh clipped action and commands (kept)
         a = buf[:na]
         cmd = buf[na:]
-        pc, done, code, reward, t_abs, psi_ref, r_ref = self._fused_call(a_in, a, cmd, k)
+        if self.action_mode == "rate":
+            pc, done, code, reward, t_abs, psi_ref, r_ref = K.fused_rate_step_packed(
+                a_in, self._a_abs, self._rate_step, self._P, a, cmd, self._t, k,
+                *self._call_records, self._packed,
+            )  # fmt: skip
+        else:
+            pc, done, code, reward, t_abs, psi_ref, r_ref = self._fused_call(a_in, a, cmd, k)
         if pc == Status.BAD_ACTION:
             self._bad_action(a_in)
         status = "ok" if pc == Status.OK else self._step_outcome(pc, done, self._y)[1]

@@ -153,6 +153,48 @@ def test_sac_smoke(runner, tmp_path):
     assert [back.lr_schedule(x) for x in (1.0, 0.25, 0.0)] == pytest.approx([1e-3, 2.5e-4, 0])
 
 
+def test_tqc_smoke_and_eval(runner, tmp_path):
+    """--algo tqc (sb3-contrib's TQC, agents/hyperparams/tqc.yml): the run directory
+    as for SAC, a zip read as TQC (not SAC, whose keys it shares), eval.py loads and
+    flies it, and --bc is refused with one line before any run directory."""
+    p = _train(runner, tmp_path, "tqc", 200,
+               ["--env", "MorphingGullWing-v1", "--n-envs", "2", "--hyperparams",
+                "learning_starts=50"])  # fmt: skip
+    assert p.returncode == 0, p.stderr[-3000:]
+    run = tmp_path / "tqc"
+    for f in ("config.yml", "command.txt", "model.zip", "vecnormalize.pkl"):
+        assert (run / f).exists(), f
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    assert cfg["algo"] == "tqc"
+    assert cfg["hyperparams"]["top_quantiles_to_drop_per_net"] == 1
+    from agents.files import read_policy_zip
+
+    assert read_policy_zip(run / "model.zip")["algo"] == "tqc"
+    out = tmp_path / "eval.json"
+    p = runner(["eval.py", "--model", str(run / "model.zip"), "--episodes", "1",
+                "--no-diagnostics", "--json", str(out)])  # fmt: skip
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert json.loads(out.read_text())
+    bad = tmp_path / "bc"
+    p = runner(["train.py", "--algo", "tqc", "--env", "MorphingGullWing-v1", "--bc", "pid",
+                "--log-dir", str(bad), "--timesteps", "64", "--no-progress"])  # fmt: skip
+    assert p.returncode != 0
+    assert "--bc pid: with --algo ppo or sac (not tqc)" in p.stderr
+    assert "Traceback" not in p.stderr and not bad.exists()
+
+
+def test_tqc_without_sb3_contrib_names_the_extra(monkeypatch):
+    import sys
+
+    from agents.files import algo_class
+
+    monkeypatch.setitem(sys.modules, "sb3_contrib", None)  # import raises ImportError
+    with pytest.raises(ValueError, match=r"algo='tqc': needs sb3-contrib \(pip install"):
+        algo_class("tqc")
+    with pytest.raises(ValueError, match="algo='a2c': unknown; allowed: ppo, sac, tqc"):
+        algo_class("a2c")
+
+
 def test_sac_smoothness_records_and_resumes(runner, tmp_path):
     """--hyperparams smoothness=...: SAC with the smoothness terms (agents/sac.py); the
     completed dict is in config.yml, the terms are in the log, and --resume continues

@@ -177,3 +177,33 @@ def test_rate_single_and_batched_bit_for_bit(one_numba_thread):
         done = te | tr
         ends += int(done.sum())
     assert ends > 0  # the episodes ended and restarted on the way
+
+
+@pytest.mark.parametrize("actuation", ["antisymmetric", "independent"])
+def test_rate_inside_the_compiled_step_equals_the_separate_calls(actuation):
+    """The single env integrates a rate action inside its one compiled call
+    (``_kernels.fused_rate_step_packed``); the same env made to take the separate calls
+    (``rate_to_absolute``, then the step's kernels one by one) flies the same bits:
+    rates beyond the clip, commands into the stops, terminations and resets."""
+    kw = {**RATE, "actuation": actuation}
+    fused, apart = MorphingGullWingEnv(**kw), MorphingGullWingEnv(**kw)
+    rng = np.random.default_rng(7)
+    ends = 0
+    for ep in range(4):
+        o1, _ = fused.reset(seed=40 + ep)
+        o2, _ = apart.reset(seed=40 + ep)
+        assert fused._fuse and apart._fuse
+        apart._fuse = False  # the separate calls (as with turbulence)
+        np.testing.assert_array_equal(o1, o2)
+        for _ in range(150):
+            a = rng.uniform(-3.0, 3.0, fused.action_space.shape)
+            o1, r1, t1, u1, i1 = fused.step(a)
+            o2, r2, t2, u2, i2 = apart.step(a)
+            np.testing.assert_array_equal(o1, o2)
+            np.testing.assert_array_equal(fused._y, apart._y)
+            np.testing.assert_array_equal(fused._prev_a, apart._prev_a)
+            assert (r1, t1, u1) == (r2, t2, u2)
+            if t1 or u1:
+                ends += 1
+                break
+    assert ends > 0

@@ -78,7 +78,8 @@ def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
         "v.reset(seed=1)\n"
         "for _ in range(3): v.step(np.full((2, 5), 0.2, np.float32))\n"
         "fs = (K.fused_steps_batch, K.batch_books, K.vector_info_rows, F.rk4_run_moving,\n"
-        "      K.command_into, K.post_step_into, A.rate_to_absolute)\n"
+        "      K.command_into, K.post_step_into, A.rate_to_absolute,\n"
+        "      K.fused_rate_step_packed)\n"
         "print(sum(f.stats.cache_hits.total() for f in fs),"
         " sum(f.stats.cache_misses.total() for f in fs))\n"
     )
@@ -86,7 +87,7 @@ def test_warm_cache_covers_the_batched_env_and_the_exact_aero_path():
                        timeout=900)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
     hits, misses = map(int, r.stdout.split()[-2:])
-    assert misses == 0 and hits >= 7, (hits, misses, r.stderr[-2000:])
+    assert misses == 0 and hits >= 8, (hits, misses, r.stderr[-2000:])
 
 
 def test_force_keeps_the_cache_and_recompile_drops_it(tmp_path, monkeypatch):
