@@ -1,4 +1,4 @@
-"""Train PPO or SAC on MorphingGullWing-v0 (rl-baselines3-zoo style).
+"""Train PPO, SAC or TQC on MorphingGullWing-v0/v1 (rl-baselines3-zoo style).
 
 Examples::
 
@@ -29,8 +29,9 @@ from agents.training import ALGOS, resolve, run_dir_for, train_sb3  # noqa: F401
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="train.py",
-        description="Train PPO or SAC on MorphingGullWing-v0 with Stable-Baselines3 (or PPO "
-        "with Ray RLlib). Hyperparameters: agents/hyperparams/{algo}.yml, keyed by env id.",
+        description="Train PPO or SAC (Stable-Baselines3) or TQC (sb3-contrib) on "
+        "MorphingGullWing-v0/v1, or PPO with Ray RLlib. Hyperparameters: "
+        "agents/hyperparams/{algo}.yml, keyed by env id.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--algo", choices=ALGOS, default="ppo", help="learning algorithm")
@@ -181,6 +182,8 @@ def main(argv=None) -> int:
         p.error(f"--bc-critic-steps {args.bc_critic_steps}: must be >= 0")
     if args.bc_dagger < 0:
         p.error(f"--bc-dagger {args.bc_dagger}: must be >= 0")
+    if args.backend == "rllib" and args.algo != "ppo":
+        p.error(f"--backend rllib: trains PPO only (not --algo {args.algo})")
     try:
         if args.backend == "rllib":
             from agents.rllib import train_rllib
