@@ -183,6 +183,13 @@ def test_tqc_smoke_and_eval(runner, tmp_path):
     assert "Traceback" not in p.stderr and not bad.exists()
 
 
+def test_rllib_backend_refuses_an_algo_other_than_ppo(runner, tmp_path):
+    p = runner(["train.py", "--backend", "rllib", "--algo", "sac", "--log-dir", str(tmp_path)])
+    assert p.returncode == 2
+    assert "--backend rllib: trains PPO only (not --algo sac)" in p.stderr
+    assert "Traceback" not in p.stderr and not list(tmp_path.iterdir())
+
+
 def test_tqc_without_sb3_contrib_names_the_extra(monkeypatch):
     import sys
 
