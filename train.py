@@ -23,7 +23,7 @@ import sys
 
 from agents.config import HYPER_DIR, latest_checkpoint, load_hyperparams, parse_kv  # noqa: F401
 from agents.sb3 import ENV_ID
-from agents.training import ALGOS, resolve, run_dir_for, train_sb3  # noqa: F401
+from agents.training import ALGOS, BC_ALGOS, resolve, run_dir_for, train_sb3  # noqa: F401
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -184,6 +184,8 @@ def main(argv=None) -> int:
         p.error(f"--bc-dagger {args.bc_dagger}: must be >= 0")
     if args.backend == "rllib" and args.algo != "ppo":
         p.error(f"--backend rllib: trains PPO only (not --algo {args.algo})")
+    if args.bc and args.algo not in BC_ALGOS:
+        p.error(f"--bc {args.bc}: with --algo {' or '.join(BC_ALGOS)} (not {args.algo})")
     try:
         if args.backend == "rllib":
             from agents.rllib import train_rllib

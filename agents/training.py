@@ -20,6 +20,10 @@ import yaml
 from agents.config import load_hyperparams, parse_kv
 from agents.files import ALGOS, algo_class
 
+# the algorithms --bc warm-starts (agents/bc.py: PPO's actor and value, SAC's actor and
+# critics)
+BC_ALGOS = ("ppo", "sac")
+
 __all__ = ["ALGOS", "resolve", "run_dir_for", "train_sb3"]
 
 
@@ -158,8 +162,6 @@ def train_sb3(args) -> str:
             args.timesteps = old.get("timesteps")
     hp, norm, env_kwargs = resolve(args)
     cls = algo_class(args.algo)  # tqc without sb3-contrib: one line, before the run directory
-    if args.bc and args.algo == "tqc":
-        raise SystemExit(f"--bc {args.bc}: with --algo ppo or sac (not {args.algo})")
     if args.bc and not args.resume and env_kwargs.get("action_mode", "absolute") != "absolute":
         raise SystemExit(
             f"--bc {args.bc}: needs action_mode='absolute' (the controllers' actions are "
@@ -177,7 +179,8 @@ def train_sb3(args) -> str:
         if value is None:
             continue
         if args.algo != "sac":
-            raise ValueError(f"{key}={value!r}: a SAC hyperparameter (--algo sac)")
+            raise ValueError(f"{key}={value!r}: a SAC hyperparameter (--algo sac, not "
+                             f"{args.algo})")  # fmt: skip
         sac_options[key] = check(value)
     run = run_dir_for(args, env_kwargs)
     os.makedirs(run, exist_ok=True)

@@ -1,7 +1,7 @@
 """Time MorphingGullWing-v0's step with a fresh random action every step (wings always moving).
 
     python bench/env.py [--steps N] [--rounds R] [--json FILE] [--cold WORKERS]
-                        [--memory STEPS]
+                        [--memory STEPS] [--substep-episodes N]
 
 Default settings, one process. The headline figures come from loops with nothing timed
 inside them, run in R rounds taken in turn (5 by default, N / R steps each): one env
@@ -29,8 +29,12 @@ agents/hyperparams/ppo.yml), and jsbgym's C172 heading task (5 Hz). For each, be
 headline one env (v0, 50 Hz), ``peers`` holds steps/s, the control period, simulated
 seconds per second (steps/s x control period), the resets in its loop, the same with the
 resets' time taken out (the loops beside jsbgym), steps/s over Pendulum-v1's, and our
-simulated seconds per second over jsbgym's. The run's date and the load average at its
-start and end are recorded too.
+simulated seconds per second over jsbgym's. The RL recipe's env is also timed there at
+2 and 1 RK4 substeps per 100 ms step instead of v1's 5, and ``substep_errors`` gives what
+those cost in accuracy: the largest roll, pitch, heading, airspeed and altitude
+differences from a 2.5 ms reference over test episodes flown by the shipped PPO policy
+(closed loop) and over the reference's actions replayed (open loop). The run's date and
+the load average at its start and end are recorded too.
 """
 
 from __future__ import annotations
@@ -311,9 +315,10 @@ def _differences(a, b) -> dict:
     return {k: float(d[:, i].max()) for i, k in enumerate(keys)} | {"steps": int(n)}
 
 
-def substep_errors(seed: int, episodes: int) -> dict | None:
+def substep_errors(episodes: int) -> dict | None:
     """The RL recipe's env (10 Hz, rate actions) at ERROR_SUBSTEPS RK4 substeps per step
-    against REF_SUBSTEPS (2.5 ms) on ``episodes`` test episodes (seeds 100000..):
+    against REF_SUBSTEPS (2.5 ms) on ``episodes`` test episodes (the evaluation
+    protocol's seeds 100000.., whatever ``--seed``):
     ``closed_loop``, the shipped PPO policy (agents/pretrained/ppo_antisymmetric_v1,
     trained at 5) flying each; ``open_loop``, the reference flight's actions replayed, so
     that the differences are the integration's alone. For each substep count, the
@@ -338,10 +343,13 @@ def substep_errors(seed: int, episodes: int) -> dict | None:
         return gym.make("MorphingGullWing-v1", **{**RL_RECIPE_KWARGS, "substeps": sub})
 
     ref_env = make(REF_SUBSTEPS)
+    dt = ref_env.unwrapped.dt
     policy = SB3Policy(str(SHIPPED_PPO), env=ref_env)
     seeds = [100_000 + i for i in range(episodes)]
     ref = [_fly(ref_env, s, policy) for s in seeds]
-    out = {"reference_substeps": REF_SUBSTEPS, "seeds": seeds, "policy": SHIPPED_PPO.name,
+    ref_env.close()
+    out = {"reference_substeps": REF_SUBSTEPS, "reference_rk4_step_s": dt / REF_SUBSTEPS,
+           "control_period_s": dt, "seeds": seeds, "policy": SHIPPED_PPO.name,
            "reference_steps": [len(r[1]) for r in ref]}  # fmt: skip
     for sub in ERROR_SUBSTEPS:
         env = make(sub)
@@ -358,12 +366,14 @@ def substep_errors(seed: int, episodes: int) -> dict | None:
                 "max": {k: float(max(p[k] for p in per)) for k in keys},
                 "episodes": per,
             }
-        out[f"substeps_{sub}"] = {"rk4_step_s": 0.1 / sub, **row}
+        env.close()
+        out[f"substeps_{sub}"] = {"rk4_step_s": dt / sub, **row}
     return out
 
 
 def print_substep_errors(se: dict) -> None:
-    print(f"RK4 substeps per 100 ms step against {se['reference_substeps']} (2.5 ms), "
+    print(f"RK4 substeps per {1e3 * se['control_period_s']:g} ms step against "
+          f"{se['reference_substeps']} ({1e3 * se['reference_rk4_step_s']:g} ms), "
           f"{len(se['seeds'])} test episodes of {se['policy']}: largest difference over an "
           "episode, median [max] over the episodes")  # fmt: skip
     for sub in ERROR_SUBSTEPS:
@@ -827,8 +837,9 @@ def main(argv=None):
                     help="also sample this process's resident memory over STEPS random-action "
                     "steps of one env (the issue's figure: 1000000)")  # fmt: skip
     ap.add_argument("--substep-episodes", type=int, default=3, metavar="N",
-                    help="test episodes of the RK4 substeps' error against 2.5 ms (the RL "
-                    "recipe's env flown by the shipped PPO policy; 0: skip)")  # fmt: skip
+                    help="test episodes of the RK4 substeps' error against a 2.5 ms "
+                    "reference (the RL recipe's env flown by the shipped PPO policy; needs "
+                    "stable-baselines3; 0: skip)")  # fmt: skip
     ap.add_argument("--memory-child", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     for name in ("steps", "rounds", "memory", "cold", "memory_child", "substep_episodes"):
@@ -922,7 +933,7 @@ def main(argv=None):
         f"(ratio {po['env_python_in_pendulum_steps']:.2f})"
     )
     if args.substep_episodes:
-        se = substep_errors(args.seed, args.substep_episodes)
+        se = substep_errors(args.substep_episodes)
         if se is not None:
             res["substep_errors"] = se
             print_substep_errors(se)

@@ -460,8 +460,10 @@ def substep_table(d: dict) -> list[str]:
         "",
         "### What fewer RK4 substeps cost in accuracy",
         "",
-        f"The RL recipe's env (10 Hz, rate actions) at fewer RK4 substeps per 100 ms step, "
-        f"against {se.get('reference_substeps')} substeps (2.5 ms), on "
+        f"The RL recipe's env (10 Hz, rate actions) at fewer RK4 substeps per "
+        f"{1e3 * se.get('control_period_s', 0.1):g} ms step, against "
+        f"{se.get('reference_substeps')} substeps "
+        f"({1e3 * se.get('reference_rk4_step_s', 0.0025):g} ms), on "
         f"{len(se.get('seeds', []))} test episodes (seeds {seeds}) "
         f"flown by the shipped `{se.get('policy')}` (trained at 5 substeps). Closed loop: "
         "the policy flies each env; open loop: the reference flight's actions replayed, so "

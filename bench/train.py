@@ -43,6 +43,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from agents.files import ALGOS  # noqa: E402  (the repository's agents/, on the path above)
 
 # (label, file suffix, function name): profile rows whose cumulative time is a category
 CATEGORIES = (
@@ -111,15 +112,15 @@ def _sb3_model(hp: dict, venv, algo: str):
     """SB3's model of the recipe's hyperparameters (the zoo's string forms evaluated) on
     venv, on one torch thread."""
     import torch
-    from stable_baselines3 import PPO, SAC
+
+    from agents.files import algo_class
 
     torch.set_num_threads(1)
     skip = ("policy", "n_timesteps", "normalize", "env_kwargs", "n_envs", "env_wrapper")
     kw = {k: v for k, v in hp.items() if k not in skip}
     if isinstance(kw.get("policy_kwargs"), str):
         kw["policy_kwargs"] = eval(kw["policy_kwargs"])  # the zoo's string form  # noqa: S307
-    cls = {"ppo": PPO, "sac": SAC}[algo]
-    return cls(hp.get("policy", "MlpPolicy"), venv, seed=0, device="cpu", **kw)
+    return algo_class(algo)(hp.get("policy", "MlpPolicy"), venv, seed=0, device="cpu", **kw)
 
 
 def _steps_per_s(model, steps: int) -> float:
@@ -192,7 +193,7 @@ def null_env_ceiling(hp: dict, n_envs: int, steps: int, algo: str, spaces) -> fl
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
+    p.add_argument("--algo", choices=ALGOS, default="ppo")
     p.add_argument("--env", default="MorphingGullWing-v1")
     p.add_argument("--vec", default="batched", choices=("batched", "subproc", "dummy", "auto"))
     p.add_argument("--timesteps", type=int, default=300_000)

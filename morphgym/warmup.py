@@ -362,9 +362,9 @@ def _stages():
             step, P = np.full(p["na"], 0.05), np.linalg.pinv(p["B"])
             rate_to_absolute(one, one + 0.1, step, p["q_trim"][None, :], p["B"], P, p["q_lo"],
                              p["q_hi"], np.array([p["thr_trim"]]), THROTTLE_SCALE)  # fmt: skip
-            K.fused_rate_step_packed(a_in, np.empty(p["na"]), step, P, p["a"], p["cmd"], 0.04,
-                                     3, tuple(p["arrays"]), tuple(p["cmap"]), tuple(task),
-                                     tuple(settings), p["packed"])  # fmt: skip
+            K.fused_rate_step_packed(a_in, np.empty(p["na"]), np.empty(n), step, P, p["a"],
+                                     p["cmd"], 0.04, 3, tuple(p["arrays"]), tuple(p["cmap"]),
+                                     tuple(task), tuple(settings), p["packed"])  # fmt: skip
 
     def stepwise():
         # the env's step as separate calls (commands, physics, observation and reward),

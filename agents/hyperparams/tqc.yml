@@ -19,13 +19,15 @@ MorphingGullWing-v1:
   train_freq: 1
   gradient_steps: 2
   ent_coef: 'auto'
-  # a target entropy of -8 instead of SB3's default -dim(A) = -4 (less exploration noise
-  # kept to the end): seed 0 scored 62 % strict against 28 % on the default (docs/rl.md)
+  # sac.yml's target entropy of -8 (there SAC's seed 0 scored 62 % strict against 28 %
+  # on SB3's default -4; docs/rl.md)
   target_entropy: -8.0
   # TQC's own: 2 critics of 10 quantiles each, the top 1 of each dropped from the
-  # target (10 %; sb3-contrib's default drops 2 of 25, 8 %). 25 quantiles cost 1.5x
-  # SAC's update on this CPU (24.7 against 16.6 ms, beside a training), which put 1M
-  # steps past the hour (210 env steps/s); 10 cost 14.4 ms.
+  # target (10 %; sb3-contrib's default drops 2 of 25, 8 %). With 25 quantiles an
+  # update cost 1.5x SAC's on this CPU (CPU time beside two trainings: 24.7 against
+  # 16.6 ms; 10 quantiles 14.4 ms), and a first run with them trained at 210 env
+  # steps/s, past the hour for 1M steps (python bench/sac_update.py --algo tqc
+  # [--n-quantiles N] times an update).
   top_quantiles_to_drop_per_net: 1
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-3.0, n_quantiles=10, n_critics=2)"
   env_kwargs:

@@ -399,19 +399,18 @@ def fused_step_packed(action, a_c, cmd, t_prev, k, arrays, cmap, task, settings,
 
 @njit(cache=True)
 def fused_rate_step_packed(
-    rate, a_abs, step, P, a_c, cmd, t_prev, k, arrays, cmap, task, settings, packed
+    rate, a_abs, c, step, P, a_c, cmd, t_prev, k, arrays, cmap, task, settings, packed
 ):
     """:func:`fused_step_packed` for ``action_mode="rate"``: the rate action ``rate``
     integrated from arrays.prev_action into a_abs (n_actions,) by
-    :func:`~morphgym.envs.actions.rate_row_into` (``step``: the action units per control
-    step at a unit rate; P the pseudo-inverse of cmap.B), then the step on a_abs: the
-    bits of :func:`~morphgym.envs.actions.rate_to_absolute` then the step, in one call.
-    BAD_ACTION for a non-finite rate (nothing done)."""
+    :func:`~morphgym.envs.actions.rate_row_into` (c (n,) its scratch; ``step``: the
+    action units per control step at a unit rate; P the pseudo-inverse of cmap.B), then
+    the step on a_abs: the bits of :func:`~morphgym.envs.actions.rate_to_absolute` then
+    the step, in one call. BAD_ACTION for a non-finite rate (nothing done)."""
     for j in range(rate.shape[0]):
         if not math.isfinite(rate[j]):
             return BAD_ACTION, 0, 0, 0.0, t_prev, 0.0, 0.0
     q_trim, B, lower, upper, thr_trim, thr_scale = cmap
-    c = np.empty(B.shape[0])
     rate_row_into(arrays[1], rate, step, q_trim, B, P, lower, upper, thr_trim, thr_scale,
                   a_abs, c)  # fmt: skip
     return fused_step_packed(a_abs, a_c, cmd, t_prev, k, arrays, cmap, task, settings, packed)

@@ -72,7 +72,8 @@ class MorphingGullWingEnv(gym.Env):
     by default the fewest of at most 20 ms; the load basis from the table over the
     morph box, ``aero="table"``, or at the exact shape, ``"exact"``) or by adaptive
     RK-Merson (``integrator="rkm"``). With the table and constant wind a step is one
-    compiled call (:meth:`_fused_call`), else one physics call (:meth:`_advance`).
+    compiled call (:meth:`_fused_call`; rate actions integrated inside it), else one
+    physics call (:meth:`_advance`).
     Folding a wing first rolls the body the *wrong* way (the adverse M4 roll, strongest
     with ``actuation="antisymmetric"``): that is what makes the problem hard.
     ``task="turn"`` follows a heading change drawn in ``heading_change_deg`` from
@@ -87,7 +88,7 @@ class MorphingGullWingEnv(gym.Env):
     antisymmetric gull moves the right wing toward the inverted gull: the paper's right
     turn). Clipped to [-1, 1], then to the servos' travel limits and the throttle's
     [0, 1]; NaN or inf raises ValueError naming the channel. ``action_mode="rate"``:
-    each action is a command rate, integrated before the step.
+    each action is a command rate, integrated to the command inside the step.
 
     ## Observation Space
     ``Box(-10, 10, (15 + 2 n + 1 + n_act,))`` (29 independent, 28 antisymmetric) of
@@ -210,7 +211,8 @@ class MorphingGullWingEnv(gym.Env):
         if self.action_rate is not None:
             self._P = np.linalg.pinv(self._B)  # commands back to actions (rate mode's clip)
             self._rate_step = self.action_rate * self.dt
-            self._a_abs = np.empty(na)  # the compiled step's integrated action (scratch)
+            # the compiled step's scratch: the integrated action, the unclipped commands
+            self._rate_scratch = (np.empty(na), np.empty(n))
         self.action_space = spaces.Box(-1.0, 1.0, (na,), np.float32)
         self._groups = observation_groups(n, na, self.observe_heading_to_go)
         self._n_noisy = self._groups["prev_action"].start  # noise on all entries before it
@@ -487,13 +489,7 @@ class MorphingGullWingEnv(gym.Env):
         buf = np.empty(na + self.n + 1)  # a fresh clipped action and commands (kept)
         a = buf[:na]
         cmd = buf[na:]
-        if self.action_mode == "rate":
-            pc, done, code, reward, t_abs, psi_ref, r_ref = K.fused_rate_step_packed(
-                a_in, self._a_abs, self._rate_step, self._P, a, cmd, self._t, k,
-                *self._call_records, self._packed,
-            )  # fmt: skip
-        else:
-            pc, done, code, reward, t_abs, psi_ref, r_ref = self._fused_call(a_in, a, cmd, k)
+        pc, done, code, reward, t_abs, psi_ref, r_ref = self._fused_call(a_in, a, cmd, k)
         if pc == Status.BAD_ACTION:
             self._bad_action(a_in)
         status = "ok" if pc == Status.OK else self._step_outcome(pc, done, self._y)[1]
@@ -507,7 +503,13 @@ class MorphingGullWingEnv(gym.Env):
 
     def _fused_call(self, a_in, a, cmd, k):
         """The one compiled call of :meth:`_step_fused` (state, previous action,
-        observation, reward terms and record filled in place)."""
+        observation, reward terms and record filled in place); with
+        ``action_mode="rate"`` a_in is the rate, integrated inside the same call."""
+        if self.action_rate is not None:
+            a_abs, c = self._rate_scratch
+            return K.fused_rate_step_packed(a_in, a_abs, c, self._rate_step, self._P, a, cmd,
+                                            self._t, k, *self._call_records,
+                                            self._packed)  # fmt: skip
         return K.fused_step_packed(a_in, a, cmd, self._t, k, *self._call_records,
                                    self._packed)  # fmt: skip
 

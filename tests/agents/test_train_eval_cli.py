@@ -178,7 +178,7 @@ def test_tqc_smoke_and_eval(runner, tmp_path):
     bad = tmp_path / "bc"
     p = runner(["train.py", "--algo", "tqc", "--env", "MorphingGullWing-v1", "--bc", "pid",
                 "--log-dir", str(bad), "--timesteps", "64", "--no-progress"])  # fmt: skip
-    assert p.returncode != 0
+    assert p.returncode == 2
     assert "--bc pid: with --algo ppo or sac (not tqc)" in p.stderr
     assert "Traceback" not in p.stderr and not bad.exists()
 

@@ -143,11 +143,19 @@ def test_rate_to_absolute_clips_throttle_and_rows_independently():
     np.testing.assert_array_equal(one[0], u[1])
 
 
-def test_non_finite_rate_action_raises_naming_the_channel():
+@pytest.mark.parametrize("fused", [True, False])
+def test_non_finite_rate_action_raises_naming_the_channel(fused):
+    """On the one compiled call and on the separate calls (turbulence's path): the
+    channel named, nothing stepped."""
     e = MorphingGullWingEnv(**RATE)
     e.reset(seed=0)
-    with pytest.raises(ValueError, match="gull_symmetric"):
+    e._fuse = fused
+    y, prev, k = e._y.copy(), e._prev_a.copy(), e._k
+    with pytest.raises(ValueError, match=r"gull_symmetric \(index 1\) = nan; must be finite"):
         e.step(np.array([0.0, np.nan, 0.0, 0.0]))
+    np.testing.assert_array_equal(e._y, y)
+    np.testing.assert_array_equal(e._prev_a, prev)
+    assert e._k == k
 
 
 def test_rate_single_and_batched_bit_for_bit(one_numba_thread):
@@ -195,8 +203,13 @@ def test_rate_inside_the_compiled_step_equals_the_separate_calls(actuation):
         assert fused._fuse and apart._fuse
         apart._fuse = False  # the separate calls (as with turbulence)
         np.testing.assert_array_equal(o1, o2)
-        for _ in range(150):
+        for j in range(150):
             a = rng.uniform(-3.0, 3.0, fused.action_space.shape)
+            if j == 5:  # a rejected step changes nothing on either path
+                bad = np.where(np.arange(a.size) == 1, np.inf, a)
+                for e in (fused, apart):
+                    with pytest.raises(ValueError, match="index 1"):
+                        e.step(bad)
             o1, r1, t1, u1, i1 = fused.step(a)
             o2, r2, t2, u2, i2 = apart.step(a)
             np.testing.assert_array_equal(o1, o2)

@@ -1,13 +1,16 @@
 """The RL recipe's env (10 Hz, rate actions) converges as RK4 should when its substeps
 are refined, and v1's default (5 substeps of 20 ms) is within a small fraction of a
 degree of a 2.5 ms reference: bench/env.py's ``substep_errors``, on one test episode
-flown by the shipped PPO policy (docs/performance.md tables the full run)."""
+flown by the shipped PPO policy (``python bench/env.py`` runs three; docs/performance.md
+tables the committed run)."""
 
 from __future__ import annotations
 
 import importlib.util
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -24,8 +27,9 @@ def _bench_env():
 
 
 def test_rk4_substeps_converge_against_a_fine_reference():
-    se = _bench_env().substep_errors(0, 1)
-    assert se is not None  # stable-baselines3 and the shipped policy are there
+    pytest.importorskip("stable_baselines3")
+    se = _bench_env().substep_errors(1)
+    assert se is not None  # the shipped policy is committed
     open_roll = {s: se[f"substeps_{s}"]["open_loop"]["max"]["roll_deg"] for s in (1, 2, 5)}
     # measured (2026-12-25): 1.4, 0.12 and 0.0066 deg. A fourth-order method gains 16x
     # from 100 to 50 ms and 39x from 50 to 20 ms; the hard stops' and the rate limits'
