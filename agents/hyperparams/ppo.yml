@@ -30,8 +30,12 @@ MorphingGullWing-v0:
     step_diagnostics: false
 
 # PPO from scratch on MorphingGullWing-v1 (no demonstrations), antisymmetric layout, and
-# with --env-kwargs actuation=independent the independent one (docs/rl.md):
+# with --env-kwargs actuation=independent --hyperparams learning_rate=lin_3e-4 the
+# independent one (its learning rate falling linearly to 0: with this entry's constant
+# rate one seed in three scored 79 %; docs/rl.md):
 #   python train.py --algo ppo --env MorphingGullWing-v1 --vec batched --seed 0
+#   python train.py --algo ppo --env MorphingGullWing-v1 --vec batched --seed 0 \
+#       --env-kwargs actuation=independent --hyperparams learning_rate=lin_3e-4
 # The task's choices, each in env_kwargs below: the wings commanded by rate actions (each
 # action a command rate, 0.5 action units per s at a unit action, so the commands are
 # smooth by construction) at 10 Hz, 35 s episodes (the hold window 30-35 s, 7-12 s after
