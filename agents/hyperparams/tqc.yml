@@ -23,11 +23,10 @@ MorphingGullWing-v1:
   # on SB3's default -4; docs/rl.md)
   target_entropy: -8.0
   # TQC's own: 2 critics of 10 quantiles each, the top 1 of each dropped from the
-  # target (10 %; sb3-contrib's default drops 2 of 25, 8 %). With 25 quantiles an
-  # update cost 1.5x SAC's on this CPU (CPU time beside two trainings: 24.7 against
-  # 16.6 ms; 10 quantiles 14.4 ms), and a first run with them trained at 210 env
-  # steps/s, past the hour for 1M steps (python bench/sac_update.py --algo tqc
-  # [--n-quantiles N] times an update).
+  # target (10 %; sb3-contrib's default drops 2 of 25, 8 %). A first run with 25
+  # quantiles made about 200 env steps/s beside a PPO training, past the hour for 1M
+  # steps; bench/results/sac_update.txt has the cost of an update of each
+  # (python bench/sac_update.py --algo tqc [--n-quantiles N]).
   top_quantiles_to_drop_per_net: 1
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-3.0, n_quantiles=10, n_critics=2)"
   env_kwargs:
