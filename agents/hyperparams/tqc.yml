@@ -23,10 +23,11 @@ MorphingGullWing-v1:
   # on SB3's default -4; docs/rl.md)
   target_entropy: -8.0
   # TQC's own: 2 critics of 10 quantiles each, the top 1 of each dropped from the
-  # target (10 %; sb3-contrib's default drops 2 of 25, 8 %). A first run with 25
-  # quantiles made about 200 env steps/s beside a PPO training, past the hour for 1M
-  # steps; bench/results/sac_update.txt has the cost of an update of each
-  # (python bench/sac_update.py --algo tqc [--n-quantiles N]).
+  # target (10 %; sb3-contrib's default drops 2 of 25, 8 %). An update of 25 quantiles
+  # costs 24.8 ms on this CPU against SAC's 11.2 (10 quantiles: 12.9;
+  # bench/results/sac_update.txt, python bench/sac_update.py --algo tqc
+  # [--n-quantiles N]): a first run with 25 made about 200 env steps/s beside a PPO
+  # training, past the hour for 1M steps.
   top_quantiles_to_drop_per_net: 1
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-3.0, n_quantiles=10, n_critics=2)"
   env_kwargs:
