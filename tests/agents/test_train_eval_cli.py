@@ -225,7 +225,7 @@ def test_sac_smoothness_records_and_resumes(runner, tmp_path):
     assert back.num_timesteps >= 300 and back.smoothness["temporal"] == 0.01
     # a SAC-only hyperparameter: PPO refuses it before any run directory exists
     p = _train(runner, tmp_path / "ppo", "ppo", 64, ["--hyperparams", "smoothness={}"])
-    assert p.returncode != 0 and "a SAC hyperparameter (--algo sac)" in p.stderr
+    assert p.returncode != 0 and "a SAC hyperparameter (--algo sac, not ppo)" in p.stderr
     assert not (tmp_path / "ppo").exists()
 
 
