@@ -57,11 +57,34 @@ SERIES = (
 )
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+class EpisodeOutcome:
+    """What one episode's ``info`` dicts say of its outcome, at little cost per step:
+    success, the termination reason and the sum of each reward term (the keys of
+    :meth:`summary` that :class:`EpisodeTracker`, which adds every flight figure, shares)."""
+
+    def __init__(self):
+        self.terms: dict[str, float] = {}
+        self.success = None
+        self.termination = None
+
+    def add(self, info: dict, reward: float | None = None) -> None:
+        for k, v in info.get("reward_terms", {}).items():
+            self.terms[k] = self.terms.get(k, 0.0) + float(v)
+        if "is_success" in info:
+            self.success = bool(info["is_success"])
+        if info.get("termination"):
+            self.termination = info["termination"]
+
+    def summary(self) -> dict:
+        return {
+            "success": bool(self.success) if self.success is not None else False,
+            "termination": self.termination,
+            "termination_counts": {self.termination: 1} if self.termination else {},
+            "reward_terms": dict(self.terms),
+        }
 
 
-class EpisodeTracker:
+class EpisodeTracker(EpisodeOutcome):
     """Accumulates one episode's ``info`` dicts; :meth:`summary` gives the metrics.
 
     With ``record=True`` it also keeps the time series for plots (:attr:`series`),
@@ -69,6 +92,7 @@ class EpisodeTracker:
     """
 
     def __init__(self, record: bool = False):
+        super().__init__()
         self.record = record
         self.n = 0
         self.sq_heading = 0.0
@@ -83,10 +107,7 @@ class EpisodeTracker:
         self.peak_roll = 0.0
         self.peak_m4 = math.nan
         self.peak_aero = math.nan
-        self.terms: dict[str, float] = {}
         self.ret = 0.0
-        self.success = None
-        self.termination = None
         self.t_end = 0.0
         self.cmd0 = None
         self.cmd_prev = None
@@ -138,14 +159,9 @@ class EpisodeTracker:
             self.use += np.abs(sym - self.cmd0)
             self.cmd_prev = c
             self.t_prev = t
-        for k, v in info.get("reward_terms", {}).items():
-            self.terms[k] = self.terms.get(k, 0.0) + float(v)
+        super().add(info)
         if reward is not None:
             self.ret += float(reward)
-        if "is_success" in info:
-            self.success = bool(info["is_success"])
-        if info.get("termination"):
-            self.termination = info["termination"]
         if self.record:
             s = self.series
             s["t"].append(t)
@@ -163,8 +179,9 @@ class EpisodeTracker:
 
     def summary(self) -> dict:
         deg = math.degrees
+        out = super().summary()
         return {
-            "success": bool(self.success) if self.success is not None else False,
+            "success": out["success"],
             "heading_rmse_deg": deg(math.sqrt(self.sq_heading / max(self.n, 1))),
             "time_to_5deg_s": self.t_within,
             "altitude_loss_m": self.alt_loss,
@@ -177,9 +194,9 @@ class EpisodeTracker:
             "peak_aero_roll_Nm": self.peak_aero,
             "return": self.ret,
             "length_s": self.t_end,
-            "termination": self.termination,
-            "termination_counts": {self.termination: 1} if self.termination else {},
-            "reward_terms": dict(self.terms),
+            "termination": out["termination"],
+            "termination_counts": out["termination_counts"],
+            "reward_terms": out["reward_terms"],
             "anti_cmd_rate_peak_deg_s": deg(self.anti_rate),
             "sym_gull_use_deg": deg(self.use[0] / max(self.n, 1)),
             "ruddervon_use_deg": deg(self.use[1] / max(self.n, 1)),

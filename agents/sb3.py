@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import morphgym  # noqa: F401  (registers MorphingGullWing-v0)
-from agents.metrics import EpisodeTracker
+from agents.metrics import EpisodeOutcome, EpisodeTracker
 
 ENV_ID = "MorphingGullWing-v0"
 # what SB3's Monitor writes per episode beside return and length
@@ -212,40 +212,22 @@ def _callbacks():
             super().__init__(verbose)
             self.window = window
             self.flight_metrics = flight_metrics
-            self.trackers: list[EpisodeTracker] = []
-            self.sums: list[dict] = []  # without flight_metrics: each env's term sums
+            # each env's episode so far: every flight figure, or the outcome alone
+            self.tracker = EpisodeTracker if flight_metrics else EpisodeOutcome
+            self.trackers: list[EpisodeOutcome] = []
             self.done: list[dict] = []
 
         def _on_training_start(self) -> None:
-            n = self.training_env.num_envs
-            self.trackers = [EpisodeTracker() for _ in range(n)] if self.flight_metrics else []
-            self.sums = [{} for _ in range(n)]
-
-        def _light_step(self, infos, dones) -> None:
-            for i, info in enumerate(infos):
-                acc = self.sums[i]
-                for k, v in info.get("reward_terms", {}).items():
-                    acc[k] = acc.get(k, 0.0) + float(v)
-                if dones[i]:
-                    term = info.get("termination")
-                    self.done.append({
-                        "success": bool(info.get("is_success", False)),
-                        "termination_counts": {term: 1} if term else {},
-                        "reward_terms": acc,
-                    })  # fmt: skip
-                    self.sums[i] = {}
+            self.trackers = [self.tracker() for _ in range(self.training_env.num_envs)]
 
         def _on_step(self) -> bool:
             infos: Sequence[dict] = self.locals["infos"]
             dones = self.locals["dones"]
-            if not self.flight_metrics:
-                self._light_step(infos, dones)
-            else:
-                for i, info in enumerate(infos):
-                    self.trackers[i].add(info)
-                    if dones[i]:
-                        self.done.append(self.trackers[i].summary())
-                        self.trackers[i] = EpisodeTracker()
+            for i, info in enumerate(infos):
+                self.trackers[i].add(info)
+                if dones[i]:
+                    self.done.append(self.trackers[i].summary())
+                    self.trackers[i] = self.tracker()
             if self.done and any(dones):
                 last = self.done[-self.window :]
                 for key in last[0]:

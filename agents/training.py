@@ -24,7 +24,7 @@ from agents.files import ALGOS, algo_class
 # critics)
 BC_ALGOS = ("ppo", "sac")
 
-__all__ = ["ALGOS", "resolve", "run_dir_for", "train_sb3"]
+__all__ = ["ALGOS", "BC_ALGOS", "resolve", "run_dir_for", "train_sb3"]
 
 
 def _eval_kwargs_string(s):

@@ -50,6 +50,7 @@ import gymnasium as gym
 import numpy as np
 
 import morphgym  # noqa: F401  (registers the env)
+from morphgym.envs.tasks import wrap
 
 
 class _Timer:
@@ -310,7 +311,7 @@ def _differences(a, b) -> dict:
     heading wrapped to +-180 deg)."""
     n = min(len(a), len(b))
     d = np.abs(a[:n] - b[:n])
-    d[:, 2] = np.abs((a[:n, 2] - b[:n, 2] + 180.0) % 360.0 - 180.0)
+    d[:, 2] = np.degrees(np.abs(wrap(np.radians(a[:n, 2] - b[:n, 2]))))
     keys = ("roll_deg", "pitch_deg", "heading_deg", "airspeed_m_s", "altitude_m")
     return {k: float(d[:, i].max()) for i, k in enumerate(keys)} | {"steps": int(n)}
 
